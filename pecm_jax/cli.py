@@ -88,6 +88,11 @@ def _cmd_paper(args):
     return 0
 
 
+# Modules that add their own subcommand: each defines ``add_cli(subparsers)`` which adds a parser
+# and sets ``fn`` (a function of the parsed args returning an exit code).
+_PLUGINS: tuple[str, ...] = ()
+
+
 def make_parser():
     ap = argparse.ArgumentParser(prog="pecm-jax", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -122,6 +127,9 @@ def make_parser():
                     "model5,sod,sod720,noh)")
     pp.add_argument("--quiet", action="store_true", help="no progress output")
     pp.set_defaults(fn=_cmd_paper)
+    for modname in _PLUGINS:
+        import importlib
+        importlib.import_module(f"pecm_jax.{modname}").add_cli(sub)
     return ap
 
 
