@@ -25,13 +25,30 @@ def _load_params(path):
     return d.get("params", d)
 
 
+def _load_options(text):
+    """Scheme options from inline JSON (``'{"kernel_h": "h_ij"}'``) or a JSON file."""
+    if not text:
+        return None
+    from pathlib import Path
+    from .scene import SceneError
+    src = Path(text).read_text() if Path(text).is_file() else text
+    try:
+        d = json.loads(src)
+    except json.JSONDecodeError as err:
+        raise SceneError(f"--options: not a JSON object or a JSON file: {text!r} ({err})") from None
+    if not isinstance(d, dict):
+        raise SceneError(f"--options: expected a JSON object of scheme options, got {d!r}")
+    return d.get("options", d)
+
+
 def _cmd_run(args):
     from .io import save_result
     from .run import describe, run
     from .scene import build, load_scene
     sc = load_scene(args.scene)
     setup = build(sc, args.method, dx=args.dx, t_end=args.t_end, precision=args.precision,
-                  params=_load_params(args.params), check=not args.no_check)
+                  params=_load_params(args.params), options=_load_options(args.options),
+                  check=not args.no_check)
     print(f"{sc.name}: {args.method.upper()}, {setup.n_left}+{setup.n_right} clouds "
           f"(+{setup.n_ghost} ghosts per side) on [{setup.extent[0]:.4g}, {setup.extent[1]:.4g}] m, "
           f"dx={setup.scene.dx:.4g}, t_end={setup.scene.t_end:.4g}, {args.precision}")
@@ -81,7 +98,8 @@ def _cmd_paper(args):
             return 2
     kw = {} if models is None else {"models": models}
     rep = reproduce(dx=args.dx, out_dir=args.out_dir, methods=methods, animate=args.animate,
-                    params=_load_params(args.params), progress=not args.quiet, **kw)
+                    params=_load_params(args.params), options=_load_options(args.options),
+                    progress=not args.quiet, **kw)
     print((rep.out_dir / "errors.md").read_text())
     print((rep.out_dir / "summary.md").read_text())
     print("wrote " + ", ".join(str(p) for kind in rep.files.values() for p in kind))
@@ -104,6 +122,8 @@ def make_parser():
     r.add_argument("--t-end", type=float, default=None, help="end time [s]")
     r.add_argument("--precision", choices=("f64", "f32"), default="f64")
     r.add_argument("--params", default=None, help="JSON file of scheme parameters")
+    r.add_argument("--options", default=None, help="scheme options, inline JSON or a JSON file "
+                   "(e.g. '{\"kernel_h\": \"h_ij\"}'; see pecm_jax.Options)")
     r.add_argument("--snapshot-every", type=int, default=None, help="save the state every k steps")
     r.add_argument("--out", default=None, help="write the result .npz (+ .json sidecar)")
     r.add_argument("--plot", default=None, help="write a figure (.png)")
@@ -122,6 +142,8 @@ def make_parser():
     pp.add_argument("--animate", action="store_true", help="also write a gif per model")
     pp.add_argument("--params", default=None, help="JSON file of scheme parameters (overrides "
                     "Table III)")
+    pp.add_argument("--options", default=None, help="scheme options overriding the scenes', "
+                    "inline JSON or a JSON file (e.g. '{\"kernel_h\": \"h_ij\"}')")
     pp.add_argument("--methods", default="pecm,rkpm", help="comma-separated (default pecm,rkpm)")
     pp.add_argument("--models", default=None, help="comma-separated cases (default: model1,...,"
                     "model5,sod,sod720,noh)")
@@ -138,7 +160,7 @@ def main(argv=None) -> int:
     from .scene import SceneError
     try:
         return args.fn(args)
-    except SceneError as err:
+    except (SceneError, ValueError, FileNotFoundError) as err:  # bad input: a message, no traceback
         print(f"pecm-jax: error: {err}", file=sys.stderr)
         return 2
 

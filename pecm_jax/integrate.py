@@ -150,7 +150,7 @@ def step(carry: Carry, model: Model, params: Params) -> Carry:
     # ψ^{n+½} and gives ψ^{n+1} = ψ^n + Δt ψ̇^{n+½} (eq. 5).
     def stage(k, state):
         at, over, first = state
-        pairs = find_pairs(at.x, at.h, at.active, kh)
+        pairs = find_pairs(at.x, at.h, at.active, kh, kernel_h=opts.kernel_h)
         frac = jnp.where(k == 0, 0.5, 1.0).astype(dt.dtype)
         nxt = _apply(cl, rates(at, pairs, model.mats, params, opts), frac * dt)
         first = jnp.where(over, first, pairs.first_overflow)

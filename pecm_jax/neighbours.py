@@ -105,8 +105,11 @@ def capacity_for(h_over_dx: float, support: float = 2.0, margin: int = 1) -> int
     return int(math.ceil(support * h_over_dx)) + margin
 
 
-def find_pairs(x, h, active, k_half: int, support: float = 2.0) -> Pairs:
-    """Neighbour window of every cloud (jittable; ``k_half`` static)."""
+def find_pairs(x, h, active, k_half: int, support: float = 2.0, kernel_h: str = "h_i") -> Pairs:
+    """Neighbour window of every cloud (jittable; ``k_half`` static).
+
+    A pair (i, j) is kept where |x_i − x_j| < support · h, with h = h_i (``kernel_h='h_i'``,
+    gather) or h = h_ij = (h_i + h_j)/2 (``'h_ij'``, symmetric)."""
     n = x.shape[0]
     order, in_order = sort_order(x, active)
     xs, hs, acts = jax.lax.cond(in_order, lambda a: a, lambda a: tuple(v[order] for v in a),
@@ -115,10 +118,14 @@ def find_pairs(x, h, active, k_half: int, support: float = 2.0) -> Pairs:
     s = jnp.arange(n, dtype=jnp.int32)
     kk = k_half + 1
     xp, ap = padded(xs, kk), padded(acts, kk)
+    if kernel_h not in ("h_i", "h_ij"):
+        raise ValueError(f"kernel_h must be 'h_i' or 'h_ij', got {kernel_h!r}")
+    hp = padded(hs, kk) if kernel_h == "h_ij" else None
 
     def col(o):
         inb = (s + o >= 0) & (s + o < n)
-        near = jnp.abs(xs - column(xp, kk, o, n)) < radius
+        rad = radius if hp is None else 0.5 * support * (hs + column(hp, kk, o, n))
+        near = jnp.abs(xs - column(xp, kk, o, n)) < rad
         return inb & acts & column(ap, kk, o, n) & near
 
     mask = jnp.stack([col(o) for o in range(-k_half, k_half + 1)])

@@ -144,14 +144,36 @@ def status_text(st: dict) -> str:
 
 
 def case_setup(case: Case | str, method: str, dx: float = REFERENCE_DX, params: dict | None = None,
-               precision: str = "f64"):
+               precision: str = "f64", options: dict | None = None):
     """Build the :class:`~pecm_jax.scene.Setup` of ``case`` with ``method`` at paper spacing ``dx``."""
     from .scene import build, load_scene
     case = CASES[case] if isinstance(case, str) else case
     scene = load_scene(case.scene)
     if case.name != case.scene:
         scene = scene.replace(name=case.name)
-    return build(scene, method, dx=case.spacing(scene, dx), params=params, precision=precision)
+    spacing = case.spacing(scene, dx)
+    if scene.domain is None:
+        scene = scene.replace(domain=fixed_domain(scene, spacing, case.spacing(scene, REFERENCE_DX)))
+    return build(scene, method, dx=spacing, params=params, precision=precision, options=options)
+
+
+def fixed_domain(scene, spacing: float, reference_spacing: float) -> tuple[float, float]:
+    """The domain of a refinement study: the union of the scene's auto-sized domains at
+    ``spacing`` and at ``reference_spacing`` (ΔX = 1 mm).
+
+    An auto-sized domain is the disturbed length plus 6 kernel supports, so it shrinks with ΔX;
+    the normalised L1 divides by the district length, and an error of fixed width (a smeared
+    shock) would then look larger on a finer run. On one domain for every ΔX ≤ 1 mm the
+    normalised errors of two resolutions compare like for like."""
+    from .scene import build
+    exts = [build(scene, "pecm", dx=d, pad_multiple=1).extent for d in (spacing, reference_spacing)]
+    lo = min(e[0] for e in exts)
+    hi = max(e[1] for e in exts)
+    # whole cells of the finer spacing on both sides of the interface
+    x0, d_l, d_r = scene.interface, spacing, scene.replace(dx=spacing).dx_right
+    lo = x0 - math.ceil((x0 - lo) / d_l - 1e-9) * d_l
+    hi = x0 + math.ceil((hi - x0) / d_r - 1e-9) * d_r
+    return (lo, hi)
 
 
 def max_relative_error(fields: dict, exact: dict) -> float:
@@ -240,7 +262,7 @@ def _errors(result) -> dict:
 
 
 def run_case(case: Case | str, method: str, dx: float = REFERENCE_DX, *, params: dict | None = None,
-             snapshot_every: int | None = None, n_frames: int = 0, progress: bool = True,
+             options: dict | None = None, snapshot_every: int | None = None, n_frames: int = 0, progress: bool = True,
              label: str = "") -> CaseRun:
     """Build and run one case with ``method``; never raises for a run that breaks down.
 
@@ -250,7 +272,7 @@ def run_case(case: Case | str, method: str, dx: float = REFERENCE_DX, *, params:
     case = CASES[case] if isinstance(case, str) else case
     cr = CaseRun(case=case, method=method, dx=dx)
     try:
-        setup = case_setup(case, method, dx, params)
+        setup = case_setup(case, method, dx, params, options=options)
         cr.setup = setup
         if n_frames and not snapshot_every:
             snapshot_every = max(1, estimate_steps(setup) // n_frames)
@@ -678,12 +700,14 @@ def animate_case(case_runs, path, *, fps: int = 8, dpi: int = 60, max_frames: in
 
 def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkpm"),
               models=DEFAULT_CASES, animate: bool = False, params: dict | None = None,
-              progress: bool = True, dpi: int = 80, n_frames: int = 40) -> Reproduction:
+              options: dict | None = None, progress: bool = True, dpi: int = 80, n_frames: int = 40) -> Reproduction:
     """Run ``models`` × ``methods`` at paper spacing ``dx`` and write figures, tables, summary.
 
     - ``models``: case names of :data:`CASES` (``model1`` … ``model5``, ``sod``, ``sod720``,
       ``noh``).
     - ``params``: scheme parameters overriding the scenes' (Table III), e.g. ``{'delta': 0.2}``.
+    - ``options``: scheme :class:`~pecm_jax.scheme.Options` overriding the scenes', e.g.
+      ``{'kernel_h': 'h_ij', 'heat_pairs': 'same_material'}`` (see docs/paper_reproduction.md).
     - ``animate``: also a gif per case (runs keep ~``n_frames`` snapshots).
     - ``progress``: a line per run and the driver's progress bar (stderr).
 
@@ -721,7 +745,7 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
             k += 1
             label = f"[{k}/{total}]"
             log(f"{label} {name} {method.upper()} ...")
-            cr = run_case(case, method, dx, params=params, n_frames=n_frames if animate else 0,
+            cr = run_case(case, method, dx, params=params, options=options, n_frames=n_frames if animate else 0,
                           progress=progress, label=label)
             runs[(name, method)] = cr
             case_runs.append(cr)
@@ -752,7 +776,7 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
     srows = summary_rows(run_list)
     _write_csv(out / "summary.csv", srows)
     meta = {"dx": dx, "methods": list(methods), "models": list(models), "params": params or {},
-            "runs": srows}
+            "options": options or {}, "runs": srows}
     (out / "summary.json").write_text(json.dumps(meta, indent=2, default=_json_default))
     files["tables"] = [out / n for n in ("errors.md", "errors.csv", "summary.md", "summary.csv",
                                           "summary.json")]

@@ -82,6 +82,10 @@ class Options:
     - ``pi2_density``: density in Π2 (20): ``'harmonic'`` ρ̂_ij as printed, or ``'mean'`` (study).
     - ``mu_h``: h in μ_ij: ``'h_ij'`` (Monaghan's symmetric form, default) or ``'h_j'`` (print).
     - ``heat_pairs``: ``'all'`` pairs carry heat flux (default, as printed), or ``'same_material'``.
+    - ``kernel_h``: the smoothing length of W_ij and ∇_iW_ij (and of the neighbour test):
+      ``'h_i'`` (gather, the interpretation note's reading, default) or ``'h_ij'`` = (h_i + h_j)/2
+      (symmetric: ∇_iW_ij = −∇_jW_ji; a cloud with a small h still sees a neighbour with a large
+      one, which matters where the spacing jumps, e.g. at Sod's contact).
     - ``gradient``: how ∇W^X is formed: ``'frozen'`` differentiates the corrected kernel with its
       correction coefficients held fixed (for n_c = 0: C_i ∇W_ij; keeps Model 2 exact).
     """
@@ -95,11 +99,13 @@ class Options:
     mu_h: str = "h_ij"
     heat_pairs: str = "all"
     gradient: str = "frozen"
+    kernel_h: str = "h_i"
 
     def __post_init__(self):
         choices = dict(method=("pecm", "rkpm"), n_c=(0, 1), heat_density=("harmonic", "mean"),
                        pi2_density=("harmonic", "mean"), mu_h=("h_ij", "h_j"),
-                       heat_pairs=("all", "same_material"), gradient=("frozen",))
+                       heat_pairs=("all", "same_material"), gradient=("frozen",),
+                       kernel_h=("h_i", "h_ij"))
         for k, allowed in choices.items():
             if getattr(self, k) not in allowed:
                 raise ValueError(f"option {k} must be one of {allowed}, got {getattr(self, k)!r}")
@@ -138,11 +144,13 @@ class _Frame(eqx.Module):
         return jax.lax.dynamic_index_in_dim(self.mask, o + self.kh, keepdims=False)
 
 
-def pair_geometry(x, h, fr: _Frame, o, kernel) -> PairGeometry:
-    """Pair geometry of offset ``o``: r_ij = x_i − x_j, W and ∂W/∂x_i with h_i (sorted frame)."""
+def pair_geometry(x, h, fr: _Frame, o, kernel, kernel_h: str = "h_i") -> PairGeometry:
+    """Pair geometry of offset ``o``: r_ij = x_i − x_j, W and ∂W/∂x_i with h_i (or with
+    h_ij = (h_i + h_j)/2 for ``kernel_h='h_ij'``) in the sorted frame."""
     m = fr.mask_at(o)
     r = jnp.where(m, x - fr.col("x", o), 0.0)
-    w, dw = kernel.w_dw(r, h)
+    hk = h if kernel_h == "h_i" else 0.5 * (h + fr.col("h", o))
+    w, dw = kernel.w_dw(r, hk)
     return PairGeometry(mask=m, r=r, w=jnp.where(m, w, 0.0), dw=jnp.where(m, dw, 0.0))
 
 
@@ -352,7 +360,7 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
     offs = list(pairs.offsets)
     # With n_c = 0 the self pair's gradient C_i ∇W(0) vanishes: it enters only the moments.
     offs_pairs = [o for o in offs if o != 0] if opts.n_c == 0 else offs
-    geo_of = lambda o: pair_geometry(x, h, fr, o, kernel)
+    geo_of = lambda o: pair_geometry(x, h, fr, o, kernel, opts.kernel_h)
 
     def pass_moments(o):
         g = geo_of(o)

@@ -1,0 +1,95 @@
+"""Documented, optional extensions of the scheme: the symmetric kernel (``kernel_h='h_ij'``) and
+same-material heat flux (``heat_pairs='same_material'``). Each keeps the paper's exactness claims
+(Model 2) and is measured against the default reading on a problem where it matters."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import pecm_jax as pj
+from pecm_jax.metrics import errors_against
+
+EXT = {"kernel_h": "h_ij", "heat_pairs": "same_material"}
+
+
+def test_symmetric_pairs_match_brute_force():
+    rng = np.random.default_rng(7)
+    n = 60
+    x = np.sort(rng.uniform(0, 1, n))
+    rng.shuffle(x)
+    h = rng.uniform(0.005, 0.04, n)          # an 8x spread of smoothing lengths
+    active = np.ones(n, bool)
+    active[:3] = False
+    pairs = pj.find_pairs(jnp.asarray(x), jnp.asarray(h), jnp.asarray(active), 16, kernel_h="h_ij")
+    assert not bool(pairs.overflow)
+    idx, mask = np.asarray(pairs.idx), np.asarray(pairs.cloud_mask)
+    got = [set(idx[i][mask[i]].tolist()) for i in range(n)]
+    for i in range(n):
+        want = {j for j in range(n)
+                if active[i] and active[j] and abs(x[i] - x[j]) < (h[i] + h[j])}
+        assert got[i] == want
+    # symmetric: j sees i exactly when i sees j
+    for i in range(n):
+        for j in got[i]:
+            assert i in got[j]
+    with pytest.raises(ValueError, match="kernel_h"):
+        pj.find_pairs(jnp.asarray(x), jnp.asarray(h), jnp.asarray(active), 16, kernel_h="h_max")
+
+
+def test_model2_stays_exact_with_the_extensions(paper_scenes):
+    s = pj.build(paper_scenes["model2"], "pecm", dx=4e-3, options=EXT)
+    r = pj.run(s, progress=False)
+    f = r.fields()
+    assert r.ok and r.t == pytest.approx(5e-6)
+    assert np.max(np.abs(f["v"] / 2000.0 - 1)) <= 1e-12
+    assert np.max(np.abs(f["p"] / 2e10 - 1)) <= 1e-12
+    rho0 = np.asarray(s.clouds.rho)[np.asarray(s.clouds.real)]
+    assert np.max(np.abs(f["rho"] / rho0 - 1)) <= 1e-12
+
+
+def _sod(options):
+    sc = pj.load_scene("sod")
+    s = pj.build(sc, "pecm", dx=1e-2, options=options)
+    c0 = s.clouds
+    real = np.asarray(c0.real)
+    m = np.asarray(c0.m)[real]
+    e_tot0 = np.sum(m * (np.asarray(c0.e)[real] + 0.5 * np.asarray(c0.v)[real] ** 2))
+    r = pj.run(s, progress=False)
+    f = r.fields()
+    assert r.ok
+    mom = np.sum(f["m"] * f["v"])
+    e_tot = np.sum(f["m"] * (f["e"] + 0.5 * f["v"] ** 2))
+    err = errors_against(sc.exact(), r.t, f["x"], f["rho"], f["v"], f["p"], f["e"],
+                         f["m"] / f["rho"], f["district"], f["active"])
+    return r, mom, e_tot / e_tot0 - 1.0, err
+
+
+def test_symmetric_kernel_restores_sods_momentum_and_contact():
+    """Sod between fixed-state ghosts: the exact total momentum grows at p_L − p_R = 0.9 and the
+    total energy is constant. With the gather kernel (h_i) PECM's spacing jump at the contact
+    (h changes 4x) starves the light side of the heavy side's pressure: measured, 18 % of the
+    momentum is missing and the contact lags. With h_ij both are restored."""
+    r_i, mom_i, de_i, err_i = _sod(None)
+    r_s, mom_s, de_s, err_s = _sod({"kernel_h": "h_ij"})
+    exact_mom = 0.9 * r_s.t
+    assert abs(mom_s / exact_mom - 1) < 0.04
+    assert abs(mom_i / exact_mom - 1) > 3 * abs(mom_s / exact_mom - 1)
+    assert abs(de_s) < 3e-3
+    for k in ("rho", "v", "p"):
+        assert float(err_s[k]["all"]["L1_norm"]) < 0.75 * float(err_i[k]["all"]["L1_norm"])
+
+
+def test_same_material_heat_flux_keeps_the_metal_cool(paper_scenes):
+    """Model 3: with heat flux across the interface the first metal cloud is heated far above the
+    exact e; restricting H to same-material pairs removes most of that error."""
+    sc = paper_scenes["model3"]
+
+    def metal_e_error(options):
+        s = pj.build(sc, "pecm", dx=2e-3, options=options)
+        r = pj.run(s, progress=False)
+        f = r.fields()
+        err = errors_against(sc.exact(), r.t, f["x"], f["rho"], f["v"], f["p"], f["e"],
+                             f["m"] / f["rho"], f["district"], f["active"])
+        return float(err["e"]["d1"]["L1_norm"])
+
+    assert metal_e_error({"heat_pairs": "same_material"}) < 0.3 * metal_e_error(None)
