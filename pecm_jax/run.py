@@ -152,6 +152,12 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
         raise ValueError(f"on_error must be 'raise' or 'return', got {on_error!r}")
     if snapshot_every is not None and snapshot_every < 1:
         raise ValueError(f"snapshot_every must be >= 1, got {snapshot_every}")
+    for key, val, lo in (("chunk_steps", chunk_steps, 1), ("block", block, 1),
+                         ("max_steps", max_steps, 1), ("max_reallocations", max_reallocations, 0)):
+        if val is None and key == "max_steps":
+            continue
+        if isinstance(val, bool) or not isinstance(val, int) or val < lo:
+            raise ValueError(f"{key} must be an integer >= {lo}, got {val!r}")
     if progress is None:
         progress = sys.stderr.isatty()
     est = estimate_steps(setup)

@@ -139,6 +139,10 @@ class Scene:
         for k in dict(self.options):
             if k not in _OPTION_KEYS:
                 raise SceneError(f"{w}: unknown option {k!r}; known: {sorted(_OPTION_KEYS)}")
+        try:
+            Options(n_c=self.n_c, **dict(self.options))
+        except (ValueError, TypeError) as err:
+            raise SceneError(f"{w}: {err}") from None
 
     def replace(self, **kw) -> "Scene":
         """A copy with fields replaced; ``params=``/``options=`` dicts are merged."""
@@ -299,6 +303,10 @@ def build(scene: Scene, method: str = "pecm", *, dx: float | None = None,
         raise SceneError(f"unknown method {method!r}; choose 'pecm' or 'rkpm'")
     if precision not in ("f64", "f32"):
         raise SceneError(f"precision must be 'f64' or 'f32', got {precision!r}")
+    if k_half is not None and (isinstance(k_half, bool) or not isinstance(k_half, int)
+                               or k_half < 1):
+        raise SceneError(f"k_half must be an integer >= 1 (neighbour window half-width), "
+                         f"got {k_half!r}")
     repl = {}
     if dx is not None:
         repl["dx"] = dx

@@ -1,0 +1,155 @@
+"""Bad input: every kind is refused where it is taken, with an exception that names the field
+(and, for scene files, the file and key) and the allowed range. Complements
+``test_core.py::test_bad_scene_inputs_raise_clear_errors`` (unknown scene and method, malformed
+TOML, τ > 1, ΔX < 0, h0 < ΔX, γ = 1 and t_end = 0 in a file, a misspelt parameter, interface
+outside the domain, too few clouds) and ``test_eos_inconsistent_state_is_rejected``, which are
+not repeated here."""
+
+import math
+
+import pytest
+
+import pecm_jax as pj
+from pecm_jax.materials import Material
+from pecm_jax.scene import SceneError
+
+GAS = Material(gamma=1.4, name="gas")
+METAL = Material(gamma=3.0, c0sq=3.6e6, rho0=1.8e3, name="metal")
+
+
+def _district(**kw):
+    args = dict(material=GAS, rho=1.0, v=0.0, p=1.0)
+    args.update(kw)
+    return pj.District.make(args.pop("material"), args.pop("rho"), where="left", **args)
+
+
+def _scene(**kw):
+    d = pj.District.make(GAS, 1.0, 0.0, p=1.0)
+    args = dict(name="t", left=d, right=d, t_end=0.1, dx=0.01)
+    args.update(kw)
+    return pj.Scene(**args)
+
+
+def _build(**kw):
+    return pj.build(_scene(domain=(-0.2, 0.2)), **kw)
+
+
+def _run(**kw):
+    return pj.run(_build(), **kw)
+
+
+# (what, callable, exception, regex naming the field and the allowed range)
+PYTHON_CASES = [
+    ("gamma <= 1", lambda: Material(gamma=0.9), ValueError, r"gamma must be > 1"),
+    ("gamma not finite", lambda: Material(gamma=math.nan), ValueError, r"gamma must be a finite"),
+    ("gamma not a number", lambda: Material(gamma="1.4"), ValueError, r"gamma must be a finite"),
+    ("negative c0^2", lambda: Material(gamma=3.0, c0sq=-1.0, rho0=1.0), ValueError,
+     r"c0sq must be >= 0"),
+    ("negative rho0", lambda: Material(gamma=3.0, c0sq=1.0, rho0=-1.0), ValueError,
+     r"rho0 must be >= 0"),
+    ("zero density", lambda: _district(rho=0.0), SceneError, r"left: density must be > 0"),
+    ("negative density", lambda: _district(rho=-2.0), SceneError, r"density must be > 0"),
+    ("infinite density", lambda: _district(rho=math.inf), SceneError, r"left: rho must be finite"),
+    ("NaN velocity", lambda: _district(v=math.nan), SceneError, r"left: v must be finite"),
+    ("density not a number", lambda: _district(rho="1"), SceneError, r"rho must be a number"),
+    ("negative pressure", lambda: _district(p=-1.0), SceneError, r"pressure must be >= 0"),
+    ("neither e nor p", lambda: _district(p=None), SceneError, r"give the specific internal"),
+    ("p inconsistent with EOS(rho, e), ideal gas",
+     lambda: _district(e=2.5, p=2.0), SceneError, r"disagrees with EOS"),
+    ("tension in the initial state",
+     lambda: pj.District.make(METAL, 1.0e3, 0.0, e=0.0, where="right"), SceneError,
+     r"right: EOS pressure .* negative.*p >= 0"),
+    ("material not a Material", lambda: pj.District.make({"gamma": 1.4}, 1.0, p=1.0),
+     SceneError, r"material must be a pecm_jax.Material"),
+    ("dx = 0", lambda: _scene(dx=0.0), SceneError, r"dx must be > 0"),
+    ("dx not finite", lambda: _scene(dx=math.inf), SceneError, r"dx must be finite"),
+    ("t_end < 0", lambda: _scene(t_end=-1e-6), SceneError, r"t_end must be > 0"),
+    ("t_end not a number", lambda: _scene(t_end="1e-6"), SceneError, r"t_end must be a number"),
+    ("h0 < dx", lambda: _scene(h0_over_dx=0.99), SceneError, r"h0_over_dx must be >= 1"),
+    ("tau = 0", lambda: _scene(params=(("tau", 0.0),)), SceneError, r"tau must be in \(0, 1\]"),
+    ("tau > 1 in Params", lambda: pj.Params.make(tau=1.01), ValueError, r"tau must be in \(0, 1\]"),
+    ("negative alpha", lambda: pj.Params.make(alpha=-1.0), ValueError, r"alpha must be >= 0"),
+    ("non-finite eps", lambda: pj.Params.make(eps=math.nan), ValueError, r"eps must be finite"),
+    ("unknown scheme parameter", lambda: pj.Params.make(kappa=1.0), ValueError,
+     r"unknown scheme parameter.*kappa"),
+    ("n_c = 2", lambda: _scene(n_c=2), SceneError, r"n_c must be 0 or 1"),
+    ("unknown spacing", lambda: _scene(spacing="log"), SceneError,
+     r"spacing must be 'equal' or 'equal_mass'"),
+    ("min_clouds < 4", lambda: _scene(min_clouds=2), SceneError, r"min_clouds must be an integer >= 4"),
+    ("negative margin", lambda: _scene(margin_supports=-1.0), SceneError,
+     r"margin_supports must be >= 0"),
+    ("domain of one number", lambda: _scene(domain=(0.5,)), SceneError,
+     r"domain must be \[x_min, x_max\]"),
+    ("interface not finite", lambda: _scene(interface=math.nan), SceneError,
+     r"interface must be finite"),
+    ("unknown option", lambda: _scene(options=(("smoothing", 1),)), SceneError,
+     r"unknown option 'smoothing'"),
+    ("option value outside its choices", lambda: _scene(options=(("heat_density", "max"),)),
+     SceneError, r"heat_density must be one of \('harmonic', 'mean'\)"),
+    ("unknown precision", lambda: _build(precision="f16"), SceneError,
+     r"precision must be 'f64' or 'f32'"),
+    ("pad_to too small", lambda: _build(pad_to=8), SceneError, r"pad_to=8 is smaller"),
+    ("k_half < 1", lambda: _build(k_half=0), SceneError, r"k_half must be an integer >= 1"),
+    ("run: unknown on_error", lambda: _run(on_error="ignore"), ValueError,
+     r"on_error must be 'raise' or 'return'"),
+    ("run: snapshot_every = 0", lambda: _run(snapshot_every=0), ValueError,
+     r"snapshot_every must be >= 1"),
+    ("run: block = 0", lambda: _run(block=0), ValueError, r"block must be an integer >= 1"),
+    ("run: chunk_steps = 0", lambda: _run(chunk_steps=0), ValueError,
+     r"chunk_steps must be an integer >= 1"),
+    ("run: max_steps < 0", lambda: _run(max_steps=-5), ValueError,
+     r"max_steps must be an integer >= 1"),
+    ("run: max_reallocations < 0", lambda: _run(max_reallocations=-1), ValueError,
+     r"max_reallocations must be an integer >= 0"),
+]
+
+
+@pytest.mark.parametrize("what,fn,exc,pattern", PYTHON_CASES, ids=[c[0] for c in PYTHON_CASES])
+def test_python_input_is_refused_with_field_and_range(what, fn, exc, pattern):
+    with pytest.raises(exc, match=pattern):
+        fn()
+
+
+def test_at_least_twenty_kinds_of_bad_input_are_covered():
+    assert len(PYTHON_CASES) + len(FILE_CASES) >= 20
+
+
+# Edits of paper Model 1's scene file: (what, old, new, regex naming the key and the range).
+FILE_CASES = [
+    ("left density <= 0", "rho = 2.500e3", "rho = -2.500e3", r"\[left\]: density must be > 0"),
+    ("right pressure inconsistent", "p = 3.500e10\nv = -1.500e3", "p = 3.0e10\nv = -1.500e3",
+     r"\[right\]: pressure .* disagrees with EOS"),
+    ("missing right district", "[right]", "[rigth]", r"unknown key\(s\) \['rigth'\]"),
+    ("material without gamma", "c0sq = 3.600e6, rho0 = 1.800e3, gamma = 3.0 }",
+     "c0sq = 3.600e6, rho0 = 1.800e3 }", r"\[left\]\.material\.gamma: missing"),
+    ("negative c0sq in a file", "c0sq = 3.600e6", "c0sq = -3.600e6",
+     r"\[left\]\.material: .*c0sq must be >= 0"),
+    ("unknown district key", "v = 1.500e3", "v = 1.500e3\nvelocity = 2.0",
+     r"\[left\]: unknown key\(s\) \['velocity'\]"),
+    ("density as text", "rho = 2.500e3", "rho = 'heavy'", r"\[left\]: rho must be a number"),
+    ("dx missing", "dx = 1.0e-3\n", "", r"\[numerics\] dx missing"),
+    ("negative eps", "eps = 0.01", "eps = -0.01", r"eps must be >= 0"),
+    ("option value outside its choices", "theta = 0.01", "theta = 0.01\nheat_density = 'max'",
+     r"heat_density must be one of"),
+    ("unknown top-level key", "t_end = 5.0e-6", "t_end = 5.0e-6\nt_stop = 1.0",
+     r"unknown key\(s\) \['t_stop'\]"),
+    ("t_end missing", "t_end = 5.0e-6\n", "", r"key 't_end' missing"),
+]
+
+
+@pytest.mark.parametrize("what,old,new,pattern", FILE_CASES, ids=[c[0] for c in FILE_CASES])
+def test_scene_file_errors_name_the_file_and_key(tmp_path, what, old, new, pattern):
+    src = (pj.scene.SCENE_DIR / "model1.toml").read_text()
+    assert old in src, what
+    path = tmp_path / "edited.toml"
+    path.write_text(src.replace(old, new, 1))
+    with pytest.raises(SceneError, match=pattern) as info:
+        pj.load_scene(path)
+    assert str(path) in str(info.value)
+
+
+def test_missing_scene_file_names_the_path(tmp_path):
+    path = tmp_path / "absent.toml"
+    with pytest.raises(SceneError, match="does not exist") as info:
+        pj.load_scene(path)
+    assert str(path) in str(info.value)
