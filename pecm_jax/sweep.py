@@ -1,0 +1,439 @@
+"""Batched runs: one scene at several resolutions (or parameter sets) in one compiled ``jax.vmap``.
+
+:func:`sweep` stacks the members' clouds (padded to the largest count with inactive clouds, which
+take no part in any sum), models (``t_end`` and the material table per member) and parameters,
+and advances them together: a chunk of ``lax.scan`` blocks of :func:`pecm_jax.integrate.advance`,
+vmapped over the batch axis and jitted once. Every member computes its own Δt from its own state
+and is frozen once it reaches its own t_end (or is refused a step), so one shared scan serves
+members of different step counts; the driver loops over chunks until every member is done.
+Neighbour overflow in any member doubles the (shared, static) capacity ``k_half`` and reruns the
+chunk, as :func:`pecm_jax.run.run` does: pairs are never dropped.
+
+The cost of batching: the members run in lock-step, so each chunk costs as much as the largest
+member times the longest run (a coarse member does frozen no-op steps while a fine one is still
+running), and a ``lax.cond`` under ``vmap`` becomes a select, so branches skipped in a single run
+(the sort in :func:`pecm_jax.neighbours.sort_order` while the clouds are in order) are executed.
+``benchmarks/sweep_throughput.py`` measures it.
+
+Several devices: with ``shard=True`` (default: when more than one device is visible) the batch axis
+is split over a one-axis :class:`jax.sharding.Mesh` of all devices with a
+:class:`jax.sharding.NamedSharding` (the inputs are ``jax.device_put`` with it and the jitted chunk
+runs where its data lives); multi-host works the same once ``jax.distributed.initialize()`` has
+been called, since ``jax.devices()`` then lists every host's devices. The batch is padded with
+copies of its last member up to a multiple of the device count; the copies are dropped.
+
+Order of accuracy: :func:`observed_order` fits log(error) = q log(ΔX) + c by least squares per
+field and district and gives q with its standard error; :func:`plot_order` draws the log–log
+figure. ``pecm-jax order SCENE --dx 2e-3 1e-3 5e-4 2.5e-4`` does both (``docs/order.md``).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .integrate import OK, OVERFLOW, advance, init_carry
+from .metrics import FIELDS, errors
+from .run import Result, _Bar, estimate_steps, status_report
+
+__all__ = ["sweep", "SweepResult", "stack_setups", "resolution_setups", "member_errors",
+           "observed_order", "plot_order", "order_table", "add_cli"]
+
+
+@dataclasses.dataclass
+class SweepResult:
+    """Per-member :class:`~pecm_jax.run.Result` (unpadded), and the batch's costs.
+
+    ``wall_time`` (s, compile excluded) and ``compile_time`` are for the whole batch;
+    ``steps_run`` is the number of lock-step steps the batch executed; ``n_devices`` the devices
+    the batch axis was split over; ``k_half`` the final shared neighbour capacity."""
+
+    results: list
+    wall_time: float
+    compile_time: float
+    steps_run: int
+    n_devices: int
+    k_half: int
+    reallocations: int
+
+    def __len__(self):
+        return len(self.results)
+
+    def __getitem__(self, i) -> Result:
+        return self.results[i]
+
+    @property
+    def ok(self) -> bool:
+        return all(r.ok for r in self.results)
+
+
+def _check_compatible(setups):
+    s0 = setups[0]
+    for i, s in enumerate(setups[1:], 1):
+        if s.model.opts != s0.model.opts:
+            raise ValueError(f"sweep: member {i} has scheme options {s.model.opts}, member 0 "
+                             f"{s0.model.opts}; a batch shares its (static) options")
+        if s.model.check != s0.model.check:
+            raise ValueError("sweep: members differ in check= (runtime diagnostics)")
+        if s.dtype != s0.dtype:
+            raise ValueError(f"sweep: member {i} is {jnp.dtype(s.dtype).name}, member 0 "
+                             f"{jnp.dtype(s0.dtype).name}; a batch has one precision")
+        if s.model.mats.gamma.shape != s0.model.mats.gamma.shape:
+            raise ValueError("sweep: members have material tables of different sizes")
+
+
+def stack_setups(setups, pad_to: int | None = None, k_half: int | None = None):
+    """Stacked ``(clouds, model, params)`` of ``setups`` (leading batch axis), every member padded
+    with inactive clouds to ``pad_to`` (default: the largest count) and given the shared capacity
+    ``k_half`` (default: the largest)."""
+    setups = list(setups)
+    if not setups:
+        raise ValueError("sweep: no members")
+    _check_compatible(setups)
+    n = max(s.clouds.n for s in setups)
+    if pad_to is not None:
+        if pad_to < n:
+            raise ValueError(f"sweep: pad_to={pad_to} is smaller than the largest member ({n})")
+        n = pad_to
+    kh = k_half if k_half is not None else max(s.model.k_half for s in setups)
+    clouds = [s.clouds.pad_to(n) for s in setups]
+    models = [dataclasses.replace(s.model, k_half=kh) for s in setups]
+    stack = lambda *a: jnp.stack(a)
+    return (jax.tree_util.tree_map(stack, *clouds), jax.tree_util.tree_map(stack, *models),
+            jax.tree_util.tree_map(stack, *[s.params for s in setups]))
+
+
+def _batched_chunk():
+    def f(carry, model, params, n_blocks, block):
+        one = lambda c, m, p: advance(c, m, p, n_blocks, block)[0]
+        return jax.vmap(one)(carry, model, params)
+    return jax.jit(f, static_argnames=("n_blocks", "block"))
+
+
+_BCHUNK = _batched_chunk()
+_COMPILED: dict = {}    # compiled batched chunks by input signature (reused across sweeps)
+
+
+def _signature(tree, *extra):
+    leaves, treedef = jax.tree_util.tree_flatten(tree)
+    return (treedef, tuple((a.shape, jnp.dtype(a.dtype).name) for a in leaves)) + extra
+
+
+def _mesh_sharding(n_dev):
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+    mesh = Mesh(np.asarray(jax.devices()[:n_dev]), ("batch",))
+    return NamedSharding(mesh, PartitionSpec("batch"))
+
+
+def _put(tree, sharding):
+    return jax.tree_util.tree_map(lambda a: jax.device_put(a, sharding), tree)
+
+
+def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None = None,
+          max_steps: int | None = None, progress: bool | None = None, max_reallocations: int = 5,
+          label: str = "sweep") -> SweepResult:
+    """Run the :class:`~pecm_jax.scene.Setup` s in ``setups`` together in one vmapped program.
+
+    The members must share the scheme options (method, n_c, …), ``check`` and the precision;
+    they may differ in cloud count, ΔX, t_end, materials and scheme parameters. Returns a
+    :class:`SweepResult` whose ``results[i]`` is member i's :class:`~pecm_jax.run.Result` with its
+    own clouds (the batch padding removed), t, steps and status (a refused step is reported
+    there, as with ``run(..., on_error='return')``; ``.ok`` says whether it finished).
+
+    ``shard``: split the batch axis over all devices (default: if more than one is visible).
+    ``max_steps``: per-member step limit (default 100 × its initial-step estimate + 100).
+    """
+    setups = list(setups)
+    nm = len(setups)
+    if nm == 0:
+        raise ValueError("sweep: no members")
+    if progress is None:
+        progress = sys.stderr.isatty()
+    n_dev_avail = len(jax.devices())
+    if shard is None:
+        shard = n_dev_avail > 1
+    n_dev = n_dev_avail if shard else 1
+    n_batch = -(-nm // n_dev) * n_dev
+    members = setups + [setups[-1]] * (n_batch - nm)     # copies, dropped at the end
+    clouds, model, params = stack_setups(members)
+    n_orig = [int(np.asarray(s.clouds.active).sum()) for s in setups]
+    est = [estimate_steps(s) for s in setups]
+    limit = max_steps or (100 * max(est) + 100)
+    t_end = np.asarray(model.t_end)
+    carry = jax.vmap(init_carry)(clouds)
+    sharding = _mesh_sharding(n_dev) if shard else None
+    if sharding is not None:
+        carry, model, params = (_put(a, sharding) for a in (carry, model, params))
+    n_blocks = max(1, chunk_steps // block)
+    compile_time, realloc, steps_run = 0.0, 0, 0
+    bar = _Bar(1.0, f"{label}/{model.opts.method} x{nm}", progress)
+    wall0 = time.perf_counter()
+    while True:
+        key = _signature((carry, model, params), n_blocks, block, n_dev)
+        if key not in _COMPILED:
+            tc = time.perf_counter()
+            _COMPILED[key] = _BCHUNK.lower(carry, model, params, n_blocks, block).compile()
+            compile_time += time.perf_counter() - tc
+        new = _COMPILED[key](carry, model, params)
+        codes = np.asarray(new.status.code)
+        if np.any(codes == OVERFLOW) and realloc < max_reallocations:
+            realloc += 1
+            model = dataclasses.replace(model, k_half=2 * model.k_half)
+            continue
+        carry = new
+        steps_run += n_blocks * block
+        t = np.asarray(carry.t)
+        steps = np.asarray(carry.step)
+        frac = float(np.min(np.where(codes == OK, t / t_end, 1.0)))
+        bar.update(frac, int(steps.max()))
+        done = (t >= t_end) | (codes != OK) | (steps >= limit)
+        if np.all(done):
+            break
+    bar.close()
+    jax.block_until_ready(carry)
+    wall = time.perf_counter() - wall0 - compile_time
+    host = jax.tree_util.tree_map(np.asarray, carry)
+    results = []
+    for i, s in enumerate(setups):
+        take = lambda a: a[i]
+        cl = jax.tree_util.tree_map(lambda a: jnp.asarray(a[i][: n_orig[i]]), host.clouds)
+        st = jax.tree_util.tree_map(take, host.status)
+        rep = status_report(st, cl, s.model.opts.method)
+        ti, si = float(host.t[i]), int(host.step[i])
+        te = float(s.model.t_end)
+        if rep["code"] == OVERFLOW:
+            rep["name"] += f" (capacity k_half = {model.k_half} after {realloc} reallocations)"
+        elif rep["code"] == OK and ti < te:
+            rep = {"code": -1, "name": f"step limit {limit} reached at t = {ti:.6g} < t_end",
+                   "step": si, "time": ti, "cloud": -1, "quantity": "dt", "value": 0.0,
+                   "method": s.model.opts.method}
+        msetup = copy.copy(s)      # keeps extra attributes (e.g. a smooth scene's exact solution)
+        msetup.model = dataclasses.replace(s.model, k_half=model.k_half)
+        results.append(Result(setup=msetup, clouds=cl, t=ti, steps=si, status=rep,
+                              wall_time=wall, compile_time=compile_time, k_half=model.k_half))
+    return SweepResult(results=results, wall_time=wall, compile_time=compile_time,
+                       steps_run=steps_run, n_devices=n_dev, k_half=model.k_half,
+                       reallocations=realloc)
+
+
+# ----- resolution sweeps and the order of accuracy ------------------------------------------------
+
+def resolution_setups(scene, method: str, dxs: Sequence[float], **build_kw):
+    """One :class:`~pecm_jax.scene.Setup` per ΔX of ``scene`` (a shipped scene name, a
+    :class:`~pecm_jax.scene.Scene`, or a smooth scene of :mod:`pecm_jax.smooth`)."""
+    from .scene import Scene, build, load_scene
+    from .smooth import SimpleWave, get_smooth, is_smooth
+    if isinstance(scene, str):
+        scene = get_smooth(scene) if is_smooth(scene) else load_scene(scene)
+    dxs = [float(d) for d in dxs]
+    if not dxs or any(not (d > 0 and math.isfinite(d)) for d in dxs):
+        raise ValueError(f"dx values must be finite and > 0, got {dxs}")
+    if isinstance(scene, SimpleWave):
+        return [scene.build(method, dx=d, **build_kw) for d in dxs]
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a name, a Scene or a SimpleWave, got {type(scene).__name__}")
+    return [build(scene, method, dx=d, **build_kw) for d in dxs]
+
+
+def exact_of(setup):
+    """The exact solution of a setup's scene: an object with ``.sample(x, t)``."""
+    smooth = getattr(setup, "smooth", None)
+    if smooth is not None:
+        return smooth
+    return setup.scene.exact()
+
+
+def member_errors(result: Result, exact=None) -> dict:
+    """:func:`pecm_jax.metrics.errors` of one result against ``exact`` (default: its scene's exact
+    solution), over the real clouds (no ghosts, no padding). A stopped run is measured at its
+    last good state and time."""
+    exact = exact if exact is not None else exact_of(result.setup)
+    f = result.fields()
+    t = result.t
+    if not t > 0:
+        raise ValueError("member_errors: the run did not advance (t = 0)")
+    ex = {k: np.asarray(v) for k, v in exact.sample(f["x"], t).items()}
+    err = errors(f["x"], f["rho"], f["v"], f["p"], f["e"], f["m"] / f["rho"], f["district"],
+                 np.ones_like(f["x"], bool), ex)
+    return jax.tree_util.tree_map(float, err)
+
+
+def observed_order(dxs, errs, metric: str = "L1") -> dict:
+    """Least-squares slope of log(error) against log(ΔX) per field and district.
+
+    ``errs[k]`` is an :func:`pecm_jax.metrics.errors` dict of the run at ``dxs[k]``. Returns
+    ``{field: {district: {'order', 'stderr', 'intercept', 'n'}}}``: ``order`` the slope q of
+    log e = q log ΔX + c, ``stderr`` its standard error (√(SSR/(n−2)/Σ(log ΔX − mean)²), NaN for
+    two points). Non-positive or non-finite errors are left out (n counts the points used)."""
+    dxs = np.asarray(dxs, dtype=float)
+    if len(errs) != len(dxs):
+        raise ValueError(f"observed_order: {len(dxs)} dx values but {len(errs)} error sets")
+    if len(dxs) < 2 or np.unique(dxs).size < 2:
+        raise ValueError("observed_order: need at least two different dx values")
+    out = {}
+    for fld in errs[0]:
+        out[fld] = {}
+        for dk in errs[0][fld]:
+            e = np.asarray([float(er[fld][dk][metric]) for er in errs])
+            ok = np.isfinite(e) & (e > 0)
+            X, Y = np.log(dxs[ok]), np.log(e[ok])
+            n = int(ok.sum())
+            if n < 2 or np.unique(X).size < 2:
+                out[fld][dk] = {"order": math.nan, "stderr": math.nan, "intercept": math.nan,
+                                "n": n}
+                continue
+            q, c = np.polyfit(X, Y, 1)
+            if n > 2:
+                ssr = float(np.sum((Y - (q * X + c)) ** 2))
+                se = math.sqrt(ssr / (n - 2) / float(np.sum((X - X.mean()) ** 2)))
+            else:
+                se = math.nan
+            out[fld][dk] = {"order": float(q), "stderr": se, "intercept": float(c), "n": n}
+    return out
+
+
+def order_table(fits: dict, title: str = "") -> str:
+    """Markdown table of :func:`observed_order` results (one row per field)."""
+    dks = list(next(iter(fits.values())))
+    lines = [f"**{title}**", ""] if title else []
+    lines += ["| field | " + " | ".join(dks) + " |", "|---|" + "---:|" * len(dks)]
+    for fld, per in fits.items():
+        cells = []
+        for dk in dks:
+            r = per[dk]
+            se = "" if not math.isfinite(r["stderr"]) else f" ± {r['stderr']:.2f}"
+            cells.append(f"{r['order']:.2f}{se}")
+        lines.append(f"| {fld} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def plot_order(dxs, runs: dict, path=None, metric: str = "L1", district: str = "all",
+               title: str = ""):
+    """Log–log figure of error against ΔX, one panel per field; ``runs`` maps a label (e.g. the
+    method) to its list of error dicts (one per ΔX). Dashed lines: slopes 1 and 2."""
+    import matplotlib
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    dxs = np.asarray(dxs, dtype=float)
+    fig, axes = plt.subplots(1, len(FIELDS), figsize=(13, 3.6), constrained_layout=True)
+    for ax, fld in zip(axes, FIELDS):
+        for (lab, errs), mk in zip(runs.items(), "osd^v"):
+            e = np.asarray([er[fld][district][metric] for er in errs])
+            q = observed_order(dxs, errs, metric)[fld][district]["order"]
+            ax.loglog(dxs, e, mk + "-", label=f"{lab}: q = {q:.2f}")
+        ref = np.asarray([er[fld][district][metric] for er in next(iter(runs.values()))])
+        if np.all(np.isfinite(ref)) and np.all(ref > 0):
+            for p, ls in ((1, ":"), (2, "--")):
+                ax.loglog(dxs, ref[0] * (dxs / dxs[0]) ** p, "k" + ls, lw=0.8,
+                          label=f"slope {p}")
+        ax.set_xlabel("ΔX [m]")
+        ax.set_title(fld)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel(f"{metric} ({district})")
+    if title:
+        fig.suptitle(title)
+    if path:
+        fig.savefig(path, dpi=100)
+    return fig
+
+
+def _cmd_order(args):
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    for m in methods:
+        if m not in ("pecm", "rkpm"):
+            print(f"pecm-jax order: error: unknown method {m!r}", file=sys.stderr)
+            return 2
+    dxs = sorted(args.dx, reverse=True)
+    out_dir = Path(args.out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    kw = {"precision": args.precision, "params": _json_arg(args.params, "--params")}
+    from .scene import load_scene
+    from .smooth import get_smooth, is_smooth
+    scene = get_smooth(args.scene) if is_smooth(args.scene) else load_scene(args.scene)
+    if args.h0_over_dx is not None:
+        scene = dataclasses.replace(scene, h0_over_dx=args.h0_over_dx)
+    if args.n_c is not None:
+        if is_smooth(args.scene):
+            kw["n_c"] = args.n_c
+        else:
+            scene = scene.replace(n_c=args.n_c)
+    args.scene = scene
+    name = scene.name
+    h0 = scene.h0_over_dx
+    runs, fits = {}, {}
+    summary = {"scene": name, "dx": dxs, "h0_over_dx": h0, "params": kw["params"] or {},
+               "precision": args.precision, "metric": args.metric, "runs": {}}
+    stem = f"order_{name}" + (f"_{args.tag}" if args.tag else "")
+    for m in methods:
+        setups = resolution_setups(args.scene, m, dxs, **kw)
+        res = sweep(setups, progress=not args.quiet, label=name)
+        errs = [member_errors(r) for r in res]
+        runs[m.upper()] = errs
+        fits[m] = observed_order(dxs, errs, args.metric)
+        print(f"{name} / {m.upper()}: batch of {len(setups)} in {res.wall_time:.2f} s "
+              f"(+{res.compile_time:.2f} s compile); " + ", ".join(
+                  f"dx={d:g}: {r.steps} steps, {r.fields()['x'].size} clouds"
+                  f"{'' if r.ok else ' STOPPED: ' + r.status['name']}" for d, r in zip(dxs, res)))
+        print(order_table(fits[m], f"{name} / {m.upper()}: observed order of {args.metric}"))
+        print()
+        summary["runs"][m] = {"errors": errs, "order": fits[m], "ok": [r.ok for r in res],
+                              "steps": [r.steps for r in res], "wall_time": res.wall_time,
+                              "compile_time": res.compile_time}
+    js = out_dir / f"{stem}.json"
+    js.write_text(json.dumps(summary, indent=1))
+    fig_path = Path(args.plot) if args.plot else out_dir / f"{stem}.png"
+    prm = ", ".join(f"{k}={v:g}" for k, v in (kw["params"] or {}).items()) or "Table III"
+    plot_order(dxs, runs, fig_path, args.metric,
+               title=f"{name}: observed order, h0 = {h0:g} ΔX, {prm}, {args.precision}")
+    print(f"wrote {js} and {fig_path}")
+    return 0
+
+
+def _json_arg(text, flag):
+    """A JSON object given inline or as a file path (None if not given)."""
+    if not text:
+        return None
+    p = Path(text)
+    src = p.read_text() if p.is_file() else text
+    try:
+        d = json.loads(src)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{flag}: not a JSON object or a JSON file: {text!r} ({err})") from None
+    if not isinstance(d, dict):
+        raise ValueError(f"{flag}: expected a JSON object, got {d!r}")
+    return d.get("params", d)
+
+
+def add_cli(sub):
+    """``pecm-jax order SCENE --dx ...``: a vmapped resolution sweep, fitted orders, figure."""
+    o = sub.add_parser("order", help="observed order of accuracy from a vmapped resolution sweep")
+    o.add_argument("scene", help="a shipped scene, a .toml path, or a smooth scene "
+                   "(simple_wave)")
+    o.add_argument("--dx", type=float, nargs="+", default=[2e-3, 1e-3, 5e-4, 2.5e-4],
+                   help="initial spacings [m] (default 2e-3 1e-3 5e-4 2.5e-4)")
+    o.add_argument("--methods", default="pecm,rkpm", help="comma-separated (default pecm,rkpm)")
+    o.add_argument("--precision", choices=("f64", "f32"), default="f64")
+    o.add_argument("--n-c", type=int, choices=(0, 1), default=None,
+                   help="correction order (default: the scene's; simple_wave: 1)")
+    o.add_argument("--h0-over-dx", type=float, default=None,
+                   help="h0/ΔX (default: the scene's, 1.5 as in Table III)")
+    o.add_argument("--params", default=None, help="scheme parameters overriding Table III, "
+                   "inline JSON or a JSON file (e.g. '{\"alpha\": 0, \"delta\": 0}')")
+    o.add_argument("--metric", default="L1", choices=("L1", "L1_norm", "Linf", "Linf_norm"))
+    o.add_argument("--out-dir", default="results", help="where the json and figure go")
+    o.add_argument("--plot", default=None, help="figure path (default OUT_DIR/order_SCENE.png)")
+    o.add_argument("--tag", default="", help="suffix of the output file names")
+    o.add_argument("--quiet", action="store_true", help="no progress bar")
+    o.set_defaults(fn=_cmd_order)

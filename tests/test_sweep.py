@@ -1,0 +1,197 @@
+"""Batched sweeps (vmap, padding, reallocation, sharding), the smooth scene's exact solution, the
+order fit, and the order/cost notebook."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import pecm_jax  # noqa: F401  (float64)
+from pecm_jax.run import run
+from pecm_jax.scene import SceneError, build, load_scene
+from pecm_jax.smooth import SimpleWave
+from pecm_jax.sweep import member_errors, observed_order, resolution_setups, stack_setups, sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+NOTEBOOK = ROOT / "notebooks" / "order_and_cost.ipynb"
+FIELDS = ("x", "v", "rho", "e", "h")
+
+
+def _short_model1():
+    return load_scene("model1").replace(t_end=1.0e-6)
+
+
+def test_vmapped_sweep_of_four_resolutions_equals_four_separate_runs():
+    sc = _short_model1()
+    dxs = [4e-3, 3e-3, 2e-3, 1.5e-3]
+    # capacity too small on purpose: the batch must reallocate (double k_half) and rerun
+    setups = resolution_setups(sc, "pecm", dxs, k_half=2)
+    res = sweep(setups, progress=False, shard=False)
+    assert res.reallocations >= 1 and res.k_half >= 3
+    assert len(res) == 4 and res.ok
+    steps = []
+    for dx, s, r in zip(dxs, setups, res):
+        ref = run(build(sc, "pecm", dx=dx), progress=False)
+        # the member's own clouds, without the batch padding
+        assert r.clouds.n == int(np.asarray(s.clouds.active).sum())
+        assert r.t == pytest.approx(float(sc.t_end), rel=0, abs=0)
+        assert r.steps == ref.steps
+        a, b = r.fields(), ref.fields()
+        assert a["x"].size == b["x"].size == s.n_real
+        for k in FIELDS + ("p",):
+            scale = np.abs(b[k]).max()
+            np.testing.assert_allclose(a[k], b[k], rtol=0, atol=1e-12 * scale, err_msg=k)
+        steps.append(r.steps)
+    # each member kept its own time step and stopped at its own t_end in the shared scan
+    assert steps == sorted(steps) and steps[0] < steps[-1] < res.steps_run
+    # the errors per member are those of the separate runs
+    e_sweep = member_errors(res[0])
+    e_ref = member_errors(run(build(sc, "pecm", dx=dxs[0]), progress=False))
+    assert e_sweep["rho"]["all"]["L1"] == pytest.approx(e_ref["rho"]["all"]["L1"], rel=1e-10)
+
+
+def test_stacking_pads_with_inactive_clouds_and_checks_members():
+    sc = _short_model1()
+    a, b = build(sc, "pecm", dx=4e-3), build(sc, "pecm", dx=1e-3)
+    clouds, model, params = stack_setups([a, b], pad_to=512)
+    assert clouds.x.shape == (2, 512) and model.t_end.shape == (2,)
+    na = int(np.asarray(a.clouds.active).sum())
+    act = np.asarray(clouds.active[0])
+    assert act[:na].all() and not act[na:].any()
+    assert model.k_half == max(a.model.k_half, b.model.k_half)
+    with pytest.raises(ValueError, match="options"):
+        stack_setups([a, build(sc, "rkpm", dx=4e-3)])
+    with pytest.raises(ValueError, match="precision"):
+        stack_setups([a, build(sc, "pecm", dx=4e-3, precision="f32")])
+    with pytest.raises(ValueError, match="pad_to"):
+        stack_setups([a, b], pad_to=8)
+    with pytest.raises(ValueError, match="no members"):
+        sweep([])
+
+
+_SHARD_SCRIPT = textwrap.dedent("""
+    import json, numpy as np, jax, pecm_jax
+    from pecm_jax.scene import load_scene
+    from pecm_jax.sweep import sweep, resolution_setups
+    sc = load_scene("model1").replace(t_end=5e-7)
+    setups = resolution_setups(sc, "pecm", [4e-3, 3e-3, 2e-3])   # 3 members on 4 devices
+    a = sweep(setups, shard=True, progress=False)
+    b = sweep(setups, shard=False, progress=False)
+    diff = max(float(np.max(np.abs(np.asarray(getattr(x.clouds, k)) - np.asarray(getattr(y.clouds, k)))
+                            / np.max(np.abs(np.asarray(getattr(y.clouds, k))))))
+               for x, y in zip(a, b) for k in ("x", "v", "rho", "e", "h"))
+    print(json.dumps({"devices": len(jax.devices()), "n_devices": a.n_devices, "diff": diff,
+                      "steps": [r.steps for r in a], "steps_ref": [r.steps for r in b],
+                      "ok": a.ok and b.ok, "n": [r.clouds.n for r in a],
+                      "n_ref": [r.clouds.n for r in b]}))
+""")
+
+
+def test_sharded_sweep_over_four_host_devices_matches_unsharded():
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4",
+               JAX_PLATFORMS="cpu")
+    out = subprocess.run([sys.executable, "-c", _SHARD_SCRIPT], env=env, capture_output=True,
+                         text=True, timeout=300, cwd=ROOT)
+    assert out.returncode == 0, out.stderr[-3000:]
+    rep = json.loads(out.stdout.strip().splitlines()[-1])
+    assert rep["devices"] == 4 and rep["n_devices"] == 4
+    assert rep["ok"] and rep["steps"] == rep["steps_ref"] and rep["n"] == rep["n_ref"]
+    assert rep["diff"] <= 1e-13
+
+
+# ----- the smooth scene ---------------------------------------------------------------------------
+
+def test_simple_wave_exact_solution_is_a_simple_wave():
+    sw = SimpleWave()
+    g = sw.gamma
+    x = np.linspace(sw.domain[0], sw.domain[1], 4001)
+    t = sw.end_time
+    ex = sw.sample(x, t)
+    ini = sw.initial(x)
+    at0 = sw.sample(x, 0.0)
+    for k in ("rho", "v", "p", "e"):
+        np.testing.assert_allclose(at0[k], ini[k], rtol=1e-13)
+    c = np.sqrt(g * ex["p"] / ex["rho"])
+    # the C- invariant is uniform, entropy is uniform
+    np.testing.assert_allclose(ex["v"] - 2 * c / (g - 1), -2 * sw.c0 / (g - 1), atol=1e-12)
+    np.testing.assert_allclose(ex["p"] / ex["rho"] ** g, sw.p0 / sw.rho0 ** g, rtol=1e-12)
+    # v_t + (v + c) v_x = 0 (central differences)
+    dt, dx = 1e-6, x[1] - x[0]
+    vt = (sw.sample(x, t + dt)["v"] - sw.sample(x, t - dt)["v"]) / (2 * dt)
+    vx = np.gradient(ex["v"], dx)
+    res = vt + (ex["v"] + c) * vx
+    assert np.abs(res).max() < 1e-3 * np.abs(vt).max()
+    # the pulse moved right at about c0, steepening at its front; mass is conserved
+    assert np.sum(ex["rho"] - sw.rho0) * dx == pytest.approx(np.sum(ini["rho"] - sw.rho0) * dx,
+                                                             rel=1e-6)
+    assert 0.9 * sw.c0 * t < x[np.argmax(ex["v"])] - sw.centre < sw.max_speed * t
+    # jittable, same values
+    jx = jax.jit(lambda xx, tt: sw.sample(xx, tt))(jnp.asarray(x), t)
+    np.testing.assert_allclose(np.asarray(jx["rho"]), ex["rho"], rtol=1e-13)
+
+
+def test_simple_wave_rejects_a_shock_and_builds_the_profile():
+    with pytest.raises(SceneError, match="shock"):
+        SimpleWave(t_end=0.6)
+    with pytest.raises(SceneError, match="ghosts"):
+        SimpleWave(domain=(-0.2, 0.3))
+    sw = SimpleWave()
+    s = sw.build("pecm", dx=4e-3)
+    c = s.clouds
+    real, ghost = np.asarray(c.real), np.asarray(c.ghost)
+    x = np.asarray(c.x)
+    f = sw.initial(x[real])
+    np.testing.assert_allclose(np.asarray(c.rho)[real], f["rho"], rtol=1e-14)
+    np.testing.assert_allclose(np.asarray(c.m)[real], f["rho"] * 4e-3, rtol=1e-14)
+    assert np.allclose(np.asarray(c.v)[ghost], 0.0) and np.allclose(np.asarray(c.rho)[ghost], 1.0)
+    assert s.model.opts.n_c == 1 and s.smooth is sw
+
+
+def test_observed_order_least_squares_and_spread():
+    dxs = np.array([4e-3, 2e-3, 1e-3, 5e-4])
+
+    def errs(q, noise=None):
+        out = []
+        for k, d in enumerate(dxs):
+            f = 3.0 * d ** q * (1.0 if noise is None else noise[k])
+            out.append({"rho": {"all": {"L1": f}}, "v": {"all": {"L1": 2 * f}}})
+        return out
+
+    fit = observed_order(dxs, errs(2.0))
+    assert fit["rho"]["all"]["order"] == pytest.approx(2.0, abs=1e-12)
+    assert fit["rho"]["all"]["stderr"] < 1e-10 and fit["v"]["all"]["n"] == 4
+    noisy = observed_order(dxs, errs(1.0, noise=[1.1, 0.9, 1.1, 0.9]))
+    q, se = noisy["rho"]["all"]["order"], noisy["rho"]["all"]["stderr"]
+    assert abs(q - 1.0) < 3 * se and 0.01 < se < 0.2
+    # a NaN error (a run that blew up) is left out of the fit
+    e = errs(2.0)
+    e[0]["rho"]["all"]["L1"] = float("nan")
+    assert observed_order(dxs, e)["rho"]["all"]["n"] == 3
+    with pytest.raises(ValueError):
+        observed_order(dxs[:2], errs(2.0))
+    with pytest.raises(ValueError):
+        observed_order([1e-3, 1e-3], errs(2.0)[:2])
+
+
+def test_notebook_runs_in_fast_mode():
+    import nbformat
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(NOTEBOOK, as_version=4)
+    assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), \
+        "store the notebook without outputs"
+    os.environ["PECM_NOTEBOOK_FAST"] = "1"
+    try:
+        NotebookClient(nb, timeout=300, kernel_name="python3",
+                       resources={"metadata": {"path": str(NOTEBOOK.parent)}}).execute()
+    finally:
+        os.environ.pop("PECM_NOTEBOOK_FAST", None)
+    text = "\n".join(o.get("text", "") for c in nb.cells for o in c.get("outputs", ()))
+    assert "fast mode" in text and "observed order" in text and "Pareto" in text
