@@ -4,6 +4,7 @@ completed-accurate, completed-inaccurate or stopped-with-diagnostic.
     python benchmarks/stress.py run [--quick] [--methods pecm rkpm] [--tag base]
                                     [--option heat_density=mean ...]
     python benchmarks/stress.py report [--tags base ...]     # writes the tables and heat maps
+    python benchmarks/stress.py overhead [--sizes 256 10000]  # cost of the runtime diagnostics
 
 ``run`` sweeps density ratio {1, 1e1, …, 1e8} × pressure ratio {1, 1e2, …, 1e10, ∞} ×
 velocity jump {0, ±1, ±5, ±20 km/s} × {ideal gas, stiffened metal | gas} for each method (the
@@ -60,6 +61,7 @@ def cmd_run(args):
                      pressure_ratio=("inf" if math.isinf(o.case.pressure_ratio)
                                      else o.case.pressure_ratio),
                      dv=o.case.dv, cls=o.cls, error=None if math.isnan(o.error) else o.error,
+                     error_at_x=None if math.isnan(o.error_at_x) else o.error_at_x,
                      errors=o.errors, status=o.status, steps=o.steps, t=o.t, t_end=o.t_end,
                      wall=o.wall) for o in outs]
         meta = dict(tag=args.tag, method=method, options=options, n_per_district=args.n,
@@ -216,6 +218,43 @@ def cmd_report(args):
     return 0
 
 
+def cmd_overhead(args):
+    """Cost of the runtime diagnostics: the same chunk compiled with check=True and
+    check=False, timed alternately (so both see the same machine load); minimum of repeats."""
+    import warnings
+    import jax
+    import pecm_jax as pj
+    from pecm_jax.integrate import advance, init_carry
+    warnings.simplefilter("ignore")
+    print("| N (incl. ghosts) | method | ms/step check on | ms/step check off | overhead |")
+    print("|---:|---|---:|---:|---:|")
+    f = jax.jit(advance, static_argnames=("n_blocks", "block", "save"))
+    for n in args.sizes:
+        for method in args.methods:
+            sc = pj.load_scene("model1").replace(domain=(-0.05, 0.05))
+            comp, state = {}, {}
+            for check in (True, False):
+                s = pj.build(sc, method, dx=0.1 / n, t_end=1.0, check=check)
+                c0 = init_carry(s.clouds)
+                comp[check] = f.lower(c0, s.model, s.params, args.steps // 10, 10).compile()
+                out, _ = comp[check](c0, s.model, s.params)
+                jax.block_until_ready(out)
+                state[check] = (out, s)
+            best = {True: math.inf, False: math.inf}
+            for _ in range(args.repeats):
+                for check in (True, False):
+                    out, s = state[check]
+                    t0 = time.perf_counter()
+                    new, _ = comp[check](out, s.model, s.params)
+                    jax.block_until_ready(new)
+                    best[check] = min(best[check], time.perf_counter() - t0)
+                    assert int(new.status.code) == 0
+            on, off = (best[k] / args.steps * 1e3 for k in (True, False))
+            print(f"| {state[True][1].clouds.n} | {method} | {on:.3f} | {off:.3f} | "
+                  f"{100 * (on / off - 1):+.1f} % |", flush=True)
+    return 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -227,7 +266,7 @@ def main(argv=None):
                    help="clouds per district (60: 2 x (60 + 4 ghosts) = 128 slots, no padding)")
     r.add_argument("--max-reallocations", type=int, default=3,
                    help="neighbour-capacity doublings from k_half = 4 (3: up to 32)")
-    r.add_argument("--step-factor", type=int, default=10,
+    r.add_argument("--step-factor", type=int, default=20,
                    help="step limit: this many times the initial-step estimate (+100)")
     r.add_argument("--tag", default="base")
     r.add_argument("--option", action="append", default=[],
@@ -237,6 +276,12 @@ def main(argv=None):
     p.add_argument("--tags", nargs="+", default=["base"])
     p.add_argument("--worst", type=int, default=8)
     p.set_defaults(fn=cmd_report)
+    o = sub.add_parser("overhead", help="cost of the runtime diagnostics (check on vs off)")
+    o.add_argument("--sizes", type=int, nargs="+", default=[256, 10000])
+    o.add_argument("--methods", nargs="+", default=["pecm", "rkpm"])
+    o.add_argument("--steps", type=int, default=40)
+    o.add_argument("--repeats", type=int, default=15)
+    o.set_defaults(fn=cmd_overhead)
     args = ap.parse_args(argv)
     return args.fn(args)
 

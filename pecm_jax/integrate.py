@@ -20,6 +20,8 @@ into an exception or a returned report.
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -120,13 +122,22 @@ def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_ove
     cands.append((RHO_NONPOS, 2, real & (new.rho <= 0.0), new.rho))
     needs_e = (mats.c0sq * mats.rho0 == 0.0)[new.material]
     cands.append((E_NEG, 3, real & needs_e & (new.e < 0.0), new.e))
-    for c_code, qi, bad, a in reversed(cands):     # the first listed wins
-        anyb, k, v = _first_bad(bad, a)
-        take = anyb & ~overflow
-        code = jnp.where(take, c_code, code)
-        cloud = jnp.where(take, k, cloud)
-        qty = jnp.where(take, qi, qty)
-        val = jnp.where(take, v, val)
+
+    def locate(found):
+        code, cloud, qty, val = found
+        for c_code, qi, bad, a in reversed(cands):     # the first listed wins
+            anyb, k, v = _first_bad(bad, a)
+            code = jnp.where(anyb, c_code, code)
+            cloud = jnp.where(anyb, k, cloud)
+            qty = jnp.where(anyb, qi, qty)
+            val = jnp.where(anyb, v, val)
+        return code, cloud, qty, val
+
+    # One fused test of every condition; the offending cloud is located only when one fails
+    # (a normal step pays a single reduction, not one argmax per condition).
+    any_bad = jnp.any(functools.reduce(jnp.logical_or, [c[2] for c in cands]))
+    code, cloud, qty, val = jax.lax.cond(any_bad & ~overflow, locate, lambda f: f,
+                                         (code, cloud, qty, val))
     collapse = (dt0 > 0) & (dt_cfl < 1e-6 * dt0) & (code == OK)
     code = jnp.where(collapse, DT_COLLAPSE, code)
     qty = jnp.where(collapse, 5, qty)

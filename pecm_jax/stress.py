@@ -27,10 +27,12 @@ Classification of a run: ``stopped`` (the runtime diagnostic refused a step: sta
 the step limit), ``silent`` (completed but a field is non-finite or ρ ≤ 0: must never happen),
 ``accurate`` (completed and the error ≤ ``bound``) or ``inaccurate``. The error is the largest
 over f ∈ {ρ, v, p} and both districts d of L1_{f,d} / (L_d · S_{f,d}): L1_{f,d} = Σ_i b_i
-|f_i − f_exact(x_i)| over the real clouds of district d (:func:`pecm_jax.metrics.errors`; the
+|f_i − f_exact,i| over the real clouds of district d (:func:`pecm_jax.metrics.errors`; the
 exact solution's vacuum, v = e = NaN, is masked), L_d = Σ_i b_i, and S the largest exact |f| at
 t_end over the clouds' extent — per district for ρ, over both for v and p, which are continuous
-across the contact (:func:`error_scales`).
+across the contact (:func:`error_scales`). f_exact,i is the exact state of cloud i's own
+material nearest to x_i (:func:`own_material_positions`); the same measure sampled at x_i
+itself is kept as ``error_at_x``.
 """
 
 from __future__ import annotations
@@ -122,12 +124,26 @@ class Outcome:
     t: float
     t_end: float
     wall: float = 0.0
+    error_at_x: float = math.nan   # the same measure with the exact solution sampled at x_i
 
 
 def _estimate(setup) -> int:
     _, c = eos(setup.clouds, setup.model.mats)
     dt = float(stable_dt(setup.clouds, c, setup.params.tau))
     return max(1, int(math.ceil(float(setup.model.t_end) / dt)))
+
+
+def own_material_positions(sol, t, x, district):
+    """Where each cloud meets the exact solution of *its own* material: its position, clamped
+    to its material's side of the exact contact (or free surface) at time t. A cloud that lags
+    or leads the exact contact by δ is then compared with its own material's state there, not
+    with the other material's (which, across a density jump of 10^8, would count ρ_heavy·δ as
+    an error of the light district)."""
+    edge_l = sol.x0 + sol.u_star_L * t
+    edge_r = sol.x0 + sol.u_star_R * t
+    left = np.minimum(x, np.nextafter(edge_l, -np.inf))
+    right = np.maximum(x, edge_r)
+    return np.where(np.asarray(district) == 0, left, right)
 
 
 def error_scales(sol, t, x_lo, x_hi, n=4001) -> dict:
@@ -157,18 +173,20 @@ def _evaluate(case, method, setup, clouds, t, steps, status_rep, bound):
         return Outcome(case, method, "silent", math.nan, {}, status_rep, steps, t, t_end)
     sol = setup.scene.exact()
     x, b, dist = np.asarray(clouds.x), np.asarray(clouds.b), np.asarray(clouds.district)
-    err = errors_against(sol, t_end, x, np.asarray(clouds.rho), np.asarray(clouds.v),
-                         np.asarray(p), np.asarray(clouds.e), b, dist, real)
+    fields = (np.asarray(clouds.rho), np.asarray(clouds.v), np.asarray(p), np.asarray(clouds.e))
     scale = error_scales(sol, t_end, x[real].min(), x[real].max())
-    per = {}
-    for f in ("rho", "v", "p"):
-        per[f] = {}
-        for d in (0, 1):
-            length = float(np.sum(b[real & (dist == d)]))
-            per[f][f"d{d}"] = float(err[f][f"d{d}"]["L1"]) / (length * scale[f][d])
+    per, per_x = ({f: {} for f in ("rho", "v", "p")} for _ in range(2))
+    for target, xs in ((per, own_material_positions(sol, t_end, x, dist)), (per_x, x)):
+        err = errors_against(sol, t_end, xs, *fields, b, dist, real)
+        for f in target:
+            for d in (0, 1):
+                length = float(np.sum(b[real & (dist == d)]))
+                target[f][f"d{d}"] = float(err[f][f"d{d}"]["L1"]) / (length * scale[f][d])
     worst = max(v for d in per.values() for v in d.values())
+    worst_x = max(v for d in per_x.values() for v in d.values())
     cls = "accurate" if worst <= bound else "inaccurate"
-    return Outcome(case, method, cls, worst, per, status_rep, steps, t, t_end)
+    return Outcome(case, method, cls, worst, per, status_rep, steps, t, t_end,
+                   error_at_x=worst_x)
 
 
 def run_one(setup, max_steps: int, chunk_steps: int = 100, block: int = 25,
@@ -202,7 +220,7 @@ def run_one(setup, max_steps: int, chunk_steps: int = 100, block: int = 25,
     return carry.clouds, t, steps, rep
 
 
-def run_cases(cases, method: str, *, n_per_district: int = 100, step_factor: int = 10,
+def run_cases(cases, method: str, *, n_per_district: int = 100, step_factor: int = 20,
               k_half: int | None = None, options: dict | None = None, check: bool = True,
               bound: float = BOUND, progress: bool = True, reach: float = 0.5,
               chunk_steps: int = 100, max_reallocations: int = 4) -> list[Outcome]:
