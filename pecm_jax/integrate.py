@@ -46,6 +46,9 @@ class Model(eqx.Module):
 
     ``mats`` and ``t_end`` are arrays (``t_end`` may differ per batch member); ``opts``,
     ``k_half`` (neighbour capacity) and ``check`` (runtime diagnostics) are static.
+    ``unroll_stages`` (static) traces the two stages of a step one after the other instead of
+    through a two-trip loop: the same values and a larger program, but reverse mode measured
+    ~5× faster per step (no loop-carried residuals; calibration uses it).
     """
 
     mats: MaterialTable
@@ -53,6 +56,7 @@ class Model(eqx.Module):
     opts: Options = eqx.field(static=True)
     k_half: int = eqx.field(static=True)
     check: bool = eqx.field(static=True, default=True)
+    unroll_stages: bool = eqx.field(static=True, default=False)
 
 
 class Status(eqx.Module):
@@ -167,8 +171,11 @@ def step(carry: Carry, model: Model, params: Params) -> Carry:
         first = jnp.where(over, first, pairs.first_overflow)
         return nxt, over | pairs.overflow, first
 
-    new, overflow, first_over = jax.lax.fori_loop(
-        0, 2, stage, (cl, jnp.asarray(False), jnp.asarray(-1, jnp.int32)))
+    init = (cl, jnp.asarray(False), jnp.asarray(-1, jnp.int32))
+    if model.unroll_stages:
+        new, overflow, first_over = stage(1, stage(0, init))
+    else:
+        new, overflow, first_over = jax.lax.fori_loop(0, 2, stage, init)
 
     dt0 = jnp.where(carry.step == 0, dt_cfl, carry.dt0)
     code, cloud, qty, val = _diagnose(new, model.mats, dt_cfl, dt0, overflow, first_over,
@@ -194,9 +201,15 @@ def advance(carry: Carry, model: Model, params: Params, n_blocks: int, block: in
     after every block (leading axis ``n_blocks``), else ``None``.
     """
 
+    # Each step is checkpointed too: reverse mode then keeps one carry per step of the block
+    # being differentiated instead of every intermediate of every step (value_and_grad of 1000
+    # steps at N = 256: 4.9 s with block 50, against 9.2 s with block 10 without it; forward
+    # runs are unaffected).
+    one = jax.checkpoint(lambda cc: step(cc, model, params))
+
     @jax.checkpoint
     def inner(c):
-        c, _ = jax.lax.scan(lambda cc, _: (step(cc, model, params), None), c, None, length=block)
+        c, _ = jax.lax.scan(lambda cc, _: (one(cc), None), c, None, length=block)
         return c
 
     def outer(c, _):

@@ -1,0 +1,133 @@
+"""Cost of ``jax.value_and_grad`` through a whole run against the forward run, and its memory.
+
+For each N (real clouds) and step count: the forward run (``simulate`` + the calibration loss)
+and ``value_and_grad`` of the same loss w.r.t. log α, log β, log δ, log θ, each in a fresh
+subprocess so that its peak resident memory (``ru_maxrss``) is its own. Prints a Markdown table:
+compile time, run time (best of ``--repeats``), the ratio value_and_grad / forward, XLA's
+temporary buffer size for the compiled program (``memory_analysis``) and the process's peak RSS
+(which includes the ~0.3–0.5 GB of the Python/JAX runtime and the compiler).
+
+    python benchmarks/grad_cost.py [--sizes 200 2000] [--steps 1000 10000] [--repeats 2]
+                                   [--block 50]
+
+The scene is paper Model 1 laid out over a fixed 0.1 m domain so that N is set exactly, with
+t_end far away so that every step is a real step (waves reach the boundary ghosts in the long
+runs; the cost of a step does not depend on the state). Runtime diagnostics are off in both
+(as in calibration). The forward is timed twice: as ``run`` traces it (unrolled pair columns,
+the two stages through a two-trip loop) and as calibration traces its gradient (vmapped pair
+loops, :func:`pecm_jax.calibrate.vmapped_pair_loops`, and ``Model.unroll_stages``); the ratio
+is value_and_grad over the faster of the two forwards.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+import warnings
+
+
+def _case(n, steps, mode, repeats, block):
+    warnings.simplefilter("ignore")
+    import dataclasses
+
+    import jax
+    import jax.numpy as jnp
+
+    import pecm_jax as pj
+    from pecm_jax import calibrate as C
+
+    sc = pj.load_scene("model1").replace(domain=(-0.05, 0.05))
+    s = pj.build(sc, "pecm", dx=0.1 / n, t_end=1.0, check=False)
+    sol = s.scene.exact()
+    length = float(jnp.sum(jnp.where(s.clouds.real, s.clouds.b, 0.0)))
+    scales = C._field_scales(sol, s.extent, 1e-6)
+
+    def loss(logp):
+        prm = C._params_from_log(s.params, logp)
+        c = pj.simulate(s.clouds, s.model, prm, steps, block)
+        val, _ = C.final_state_loss(c.clouds, s.model.mats, sol, jnp.maximum(c.t, 1e-12),
+                                    scales, length)
+        return val
+
+    if mode in ("vg", "fwd_cal"):   # traced as calibration traces it (see module docstring)
+        s.model = dataclasses.replace(s.model, unroll_stages=True)
+    lp = C.log_params(s.params)
+    if mode == "vg":
+        fn = jax.jit(jax.value_and_grad(loss))
+    else:
+        fn = jax.jit(loss)
+    t0 = time.perf_counter()
+    if mode in ("vg", "fwd_cal"):
+        with C.vmapped_pair_loops():
+            comp = fn.lower(lp).compile()
+    else:
+        comp = fn.lower(lp).compile()
+    t_compile = time.perf_counter() - t0
+    try:
+        ma = comp.memory_analysis()
+        temp = int(ma.temp_size_in_bytes) if ma is not None else -1
+    except Exception:  # pragma: no cover - backend without memory analysis
+        temp = -1
+    best = float("inf")
+    out = None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = comp(lp)
+        jax.block_until_ready(out)
+        best = min(best, time.perf_counter() - t0)
+    val = out[0] if mode == "vg" else out
+    finite = bool(jnp.isfinite(val)) and (mode != "vg" or all(
+        bool(jnp.isfinite(g)) for g in out[1].values()))
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB on Linux
+    return {"n": n, "n_all": s.clouds.n, "steps": steps, "mode": mode, "compile": t_compile,
+            "time": best, "temp_bytes": temp, "maxrss": rss, "finite": finite,
+            "k_half": s.model.k_half}
+
+
+def _run_sub(n, steps, mode, repeats, block):
+    cmd = [sys.executable, __file__, "--_child", f"{n},{steps},{mode},{repeats},{block}"]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if out.returncode != 0:
+        raise RuntimeError(f"case N={n} steps={steps} {mode} failed:\n{out.stderr[-3000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[200, 2000])
+    ap.add_argument("--steps", type=int, nargs="+", default=[1000, 10000])
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--block", type=int, default=50, help="steps per checkpointed block")
+    ap.add_argument("--_child", default=None, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args._child:
+        n, steps, mode, rep, block = args._child.split(",")
+        print(json.dumps(_case(int(n), int(steps), mode, int(rep), int(block))))
+        return
+    import jax
+    print(f"# gradient cost: jax {jax.__version__}, {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores (shared), block {args.block}, best of {args.repeats}")
+    print("| N real (array) | steps | fwd s (run) | fwd s (as traced for grad) | value_and_grad s | ratio | "
+          "compile fwd / vg s | XLA temp fwd / vg MB | peak RSS fwd / vg MB | finite |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    for n in args.sizes:
+        for steps in args.steps:
+            f = _run_sub(n, steps, "fwd", args.repeats, args.block)
+            fv = _run_sub(n, steps, "fwd_cal", args.repeats, args.block)
+            g = _run_sub(n, steps, "vg", args.repeats, args.block)
+            ratio = g["time"] / min(f["time"], fv["time"])
+            mb = lambda b: f"{b / 2**20:.0f}" if b >= 0 else "?"
+            print(f"| {n} ({f['n_all']}) | {steps} | {f['time']:.2f} | {fv['time']:.2f} | "
+                  f"{g['time']:.2f} | {ratio:.2f} | {f['compile']:.0f} / {g['compile']:.0f} | "
+                  f"{mb(f['temp_bytes'])} / {mb(g['temp_bytes'])} | {mb(f['maxrss'])} / "
+                  f"{mb(g['maxrss'])} | {f['finite'] and g['finite']} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()

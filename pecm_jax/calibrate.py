@@ -1,0 +1,539 @@
+"""Calibrate the scheme parameters α, β, δ, θ (optionally g1, g2, ε, η) by gradient descent.
+
+The loss
+--------
+For one scene the *calibration error* of the final state (at t_end) against the exact Riemann
+solution is a smooth version of the normalised L1 error of :mod:`pecm_jax.metrics`, averaged over
+the fields ρ, v, p, e::
+
+    loss = mean_f  Σ_i b_i (sqrt(d_fi² + (κ s_f)²) − κ s_f) / (L s_f),   d_fi = f_i − f_exact(x_i, t_end)
+
+over the real clouds i (not ghosts, not padding), with b_i = m_i/ρ_i the cloud length, L the
+total initial length of the real clouds and s_f the field's scale max|f_exact| over the domain at
+t_end (both fixed numbers per scene, so the normalisation does not move with the parameters).
+κ (``smooth``, default 1e-4) rounds L1's kink at d = 0 off (|d| → sqrt(d² + κ²s²) − κs, which
+is within κ of |d| per unit length): the loss is within κ of the mean normalised L1 error and is
+differentiable where L1 is not. Points where the exact value is not finite (v, e inside a vacuum)
+are left out, as in the metrics. The true L1 errors are reported next to it
+(:func:`pecm_jax.metrics.errors_against`).
+
+Where the clouds are: the comparison is made *at the clouds*, the exact solution sampled at each
+cloud's final position x_i, and x_i is **not** stop-gradient-ed: the derivative contains the
+exact profile's slope times ∂x_i/∂(parameter). The exact solution is piecewise smooth, so this
+term is zero in constant states and finite in rarefaction fans; with it the gradient is the true
+derivative of the loss (which is what the finite-difference check in the tests compares), while a
+stop-gradient would silently drop the fan contribution. What neither choice sees is a cloud
+crossing an exact discontinuity (a finite jump of the loss): the loss is piecewise smooth and
+the gradient is its derivative between such crossings.
+
+The run
+-------
+The loss runs :func:`pecm_jax.integrate.simulate` — one ``lax.scan`` over ``jax.checkpoint``-ed
+blocks of ``block`` steps, so reverse-mode memory grows with the number of blocks — for a fixed
+step count: 1.25 × the steps of a run at the initial parameters, rounded up to whole blocks (steps
+past t_end are frozen no-ops). A loss whose run did not reach t_end, or stopped on a runtime
+diagnostic, is reported as failed (``aux['ok']``) instead of being used.
+
+Parameters are optimised in log space, p = exp(u) (positive, and Adam's steps are relative), one
+jitted ``value_and_grad`` per scene (compiled once, reused for every optimiser step).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import scheme as _scheme
+from .integrate import Model, simulate
+from .metrics import FIELDS, errors_against
+from .run import _Bar as _RunBar
+from .scheme import TABLE_III, Params, eos
+
+__all__ = ["DEFAULT_NAMES", "OPTIONAL_NAMES", "TrainScene", "Prepared", "CalibrationResult",
+           "prepare", "final_state_loss", "make_loss", "compile_value_and_grad", "log_params",
+           "vmapped_pair_loops", "calibrate", "evaluate", "parse_scene", "resolve", "default_spacing",
+           "save_params", "load_params", "add_cli"]
+
+DEFAULT_NAMES = ("alpha", "beta", "delta", "theta")
+OPTIONAL_NAMES = ("g1", "g2", "eps", "eta")
+CALIBRATABLE = DEFAULT_NAMES + OPTIONAL_NAMES
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainScene:
+    """A scene to calibrate on: a shipped name (or .toml path), its spacing (``None``:
+    :func:`default_spacing`, a coarse training resolution) and optionally another end time."""
+
+    scene: str
+    dx: float | None = None
+    t_end: float | None = None
+    method: str = "pecm"
+
+
+
+def parse_scene(text: str) -> TrainScene:
+    """``'sod'`` or ``'sod@0.005'`` (scene name or path, optional spacing in metres)."""
+    if isinstance(text, TrainScene):
+        return text
+    name, _, dx = str(text).partition("@")
+    if not name:
+        raise ValueError(f"empty scene name in {text!r}")
+    if dx:
+        try:
+            dxv = float(dx)
+        except ValueError:
+            raise ValueError(f"bad spacing in {text!r}: {dx!r} is not a number") from None
+        if not (dxv > 0.0 and math.isfinite(dxv)):
+            raise ValueError(f"bad spacing in {text!r}: dx must be > 0")
+        return TrainScene(name, dxv)
+    return TrainScene(name)
+
+
+def resolve(spec) -> tuple:
+    """(scene, spacing, label ``'name@dx'``) of a training scene or its string."""
+    from .scene import load_scene
+    spec = parse_scene(spec)
+    sc = load_scene(spec.scene)
+    dx = spec.dx if spec.dx is not None else default_spacing(sc)
+    return sc, dx, f"{sc.name}@{dx:.4g}"
+
+
+def default_spacing(scene) -> float:
+    """Coarse training spacing: 2× the scene's dx (paper models: 2 mm), 4× for a scene on a
+    fixed domain (Sod: 0.01, 100 clouds), so that the default CLI run fits in 15 minutes."""
+    return (4.0 if scene.domain is not None else 2.0) * scene.dx
+
+
+@dataclasses.dataclass
+class Prepared:
+    """A training scene laid out and sized: setup (with the neighbour capacity a run at the
+    initial parameters needed), step count, exact solution and the fixed normalisers."""
+
+    spec: TrainScene
+    setup: object
+    model: Model
+    n_steps: int
+    block: int
+    solution: object
+    scales: dict          # field -> s_f
+    length: float         # L
+    label: str
+
+
+def _field_scales(solution, extent, t, n: int = 4001) -> dict:
+    x = np.linspace(extent[0], extent[1], n)
+    ex = solution.sample(x, t)
+    out = {}
+    for f in FIELDS:
+        a = np.asarray(ex[f], float)
+        a = a[np.isfinite(a)]
+        s = float(np.max(np.abs(a))) if a.size else 0.0
+        out[f] = s if s > 0.0 else 1.0
+    return out
+
+
+def prepare(spec: TrainScene | str, params: dict | None = None, *, block: int = 25,
+            margin: float = 1.25, check: bool = True) -> Prepared:
+    """Build ``spec``, run it once at ``params`` (to size the step count and the neighbour
+    capacity) and fix the loss normalisers."""
+    from .run import run
+    from .scene import build
+    spec = parse_scene(spec)
+    sc, dx, label = resolve(spec)
+    setup = build(sc, spec.method, dx=dx, t_end=spec.t_end, params=params, check=check)
+    res = run(setup, progress=False, on_error="return")
+    if not res.ok:
+        from .run import describe
+        raise ValueError(f"calibration scene {spec.scene} (dx={dx:.4g}) does not run at the "
+                         f"initial parameters: {describe(res.status)}")
+    # run() stored the capacity it needed. The loss runs without the runtime diagnostics (they
+    # add ~40 % to the reverse-mode compile; a failed run shows as a non-finite loss or t < t_end
+    # instead) and with the two stages of a step traced one after the other (reverse mode ~5×
+    # faster than through the two-trip loop; same values).
+    model = dataclasses.replace(setup.model, check=False, unroll_stages=True)
+    n_steps = int(math.ceil(margin * res.steps / block)) * block
+    real = np.asarray(setup.clouds.real)
+    length = float(np.sum(np.asarray(setup.clouds.b)[real]))
+    sol = setup.scene.exact()
+    scales = _field_scales(sol, setup.extent, setup.scene.t_end)
+    return Prepared(spec=spec, setup=setup, model=model, n_steps=n_steps, block=block,
+                    solution=sol, scales=scales, length=length, label=label)
+
+
+def final_state_loss(clouds, mats, solution, t, scales: dict, length: float, *,
+                     smooth: float = 1e-4, fields=FIELDS):
+    """The smooth normalised L1 loss (module docstring) of a state ``clouds`` at time ``t``;
+    returns (loss, per-field losses). Jittable and differentiable, NaN-free on masked slots."""
+    valid = clouds.real
+    p, _ = eos(clouds, mats)
+    x_safe = jnp.where(valid, clouds.x, jnp.asarray(solution.x0, clouds.x.dtype))
+    ex = solution.sample(x_safe, t)
+    rho_safe = jnp.where(valid, clouds.rho, 1.0)
+    b = jnp.where(valid, clouds.m / rho_safe, 0.0)
+    sim = {"rho": clouds.rho, "v": clouds.v, "p": p, "e": clouds.e}
+    per = {}
+    for f in fields:
+        fx = ex[f]
+        ok = valid & jnp.isfinite(fx)
+        fx_safe = jnp.where(ok, fx, 0.0)
+        d = jnp.where(ok, jnp.where(ok, sim[f], 0.0) - fx_safe, 0.0)
+        k = smooth * scales[f]
+        term = jnp.sqrt(d * d + k * k) - k          # ≥ 0, argument ≥ k² > 0: safe sqrt
+        per[f] = jnp.sum(jnp.where(ok, b * term, 0.0)) / (length * scales[f])
+    loss = sum(per.values()) / len(per)
+    return loss, per
+
+
+@contextlib.contextmanager
+def vmapped_pair_loops():
+    """While tracing inside this context, the rates sum their pair terms with a ``vmap`` over
+    the window offsets instead of unrolled columns (:func:`pecm_jax.scheme.pair_sum`). Same
+    values (to round-off); for reverse mode it compiles in ~25 s instead of ~100 s and runs
+    faster (measured on Model 1 at 2 mm, see docs/calibration.md). Only tracing is affected."""
+    old = _scheme.UNROLL_MAX_K_HALF
+    _scheme.UNROLL_MAX_K_HALF = 0
+    try:
+        yield
+    finally:
+        _scheme.UNROLL_MAX_K_HALF = old
+
+
+def _params_from_log(base: Params, logp: dict) -> Params:
+    return dataclasses.replace(base, **{k: jnp.exp(v) for k, v in logp.items()})
+
+
+def make_loss(prep: Prepared, base: Params | None = None, *, smooth: float = 1e-4,
+              fields=FIELDS):
+    """``f(logp) -> (loss, aux)`` for one prepared scene, with logp a dict name → log(value)
+    of the parameters being calibrated (others from ``base``, default the setup's).
+    ``aux``: per-field losses, final time, status code, ``ok`` (reached t_end, status 0)."""
+    base = prep.setup.params if base is None else base
+    mats, t_end = prep.model.mats, prep.model.t_end
+
+    def f(logp):
+        prm = _params_from_log(base, logp)
+        carry = simulate(prep.setup.clouds, prep.model, prm, prep.n_steps, prep.block)
+        loss, per = final_state_loss(carry.clouds, mats, prep.solution, t_end, prep.scales,
+                                     prep.length, smooth=smooth, fields=fields)
+        ok = (carry.status.code == 0) & (carry.t >= t_end)
+        return loss, {"per_field": per, "t": carry.t, "code": carry.status.code, "ok": ok}
+
+    return f
+
+
+def compile_value_and_grad(prep: Prepared, logp: dict, *, smooth: float = 1e-4, fields=FIELDS):
+    """The compiled ``value_and_grad`` (with aux) of :func:`make_loss` at the shapes of
+    ``logp`` — compiled once, called with new parameter values every optimiser step."""
+    key = (prep.label, prep.spec, prep.n_steps, prep.block, prep.model.k_half, smooth,
+           tuple(fields), tuple(sorted(logp)), tuple(sorted(prep.setup.params.to_dict().items())),
+           prep.setup.clouds.n)
+    if key not in _COMPILED:
+        fn = jax.jit(jax.value_and_grad(make_loss(prep, smooth=smooth, fields=fields),
+                                        has_aux=True))
+        with vmapped_pair_loops():
+            _COMPILED[key] = fn.lower(logp).compile()
+    return _COMPILED[key]
+
+
+_COMPILED: dict = {}   # compiled value_and_grad per (scene, size, steps, parameters): reused by
+#                        every calibrate() call in this process
+
+
+def log_params(params, names=DEFAULT_NAMES) -> dict:
+    """{name: log(value)} from a :class:`~pecm_jax.scheme.Params` or a dict."""
+    get = (lambda k: params[k]) if isinstance(params, dict) else (lambda k: getattr(params, k))
+    return {k: jnp.log(jnp.asarray(float(get(k)), jnp.float64)) for k in names}
+
+
+@dataclasses.dataclass
+class CalibrationResult:
+    """What :func:`calibrate` returns. ``params``: the calibrated values (the best step's);
+    ``history``: one dict per optimiser step (loss, per-scene losses, parameters, gradient, lr)."""
+
+    params: dict
+    initial_params: dict
+    initial_loss: float
+    best_loss: float
+    best_step: int
+    history: list
+    scenes: list
+    stop_reason: str
+    wall_time: float
+    compile_time: float
+    settings: dict
+
+    @property
+    def reduction(self) -> float:
+        """Relative reduction of the training loss, 1 − best/initial."""
+        return 1.0 - self.best_loss / self.initial_loss
+
+    def to_dict(self) -> dict:
+        return {"params": dict(self.params),
+                "calibration": {"initial_params": self.initial_params,
+                                "initial_loss": self.initial_loss, "best_loss": self.best_loss,
+                                "reduction": self.reduction, "best_step": self.best_step,
+                                "scenes": self.scenes, "stop_reason": self.stop_reason,
+                                "wall_time": self.wall_time, "compile_time": self.compile_time,
+                                "settings": self.settings, "history": self.history}}
+
+    def save(self, path) -> Path:
+        return save_params(path, self)
+
+
+def save_params(path, result: CalibrationResult) -> Path:
+    """Write ``{"params": {...}, "calibration": {...}}``; ``pecm-jax run/paper --params`` read
+    the ``params`` table (only the calibrated parameters: the rest stay the scene's)."""
+    path = Path(path)
+    if path.parent and not path.parent.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result.to_dict(), indent=1, default=float) + "\n")
+    return path
+
+
+def load_params(path) -> dict:
+    """The parameter table of a file written by :func:`save_params` (or a flat dict)."""
+    d = json.loads(Path(path).read_text())
+    d = d.get("params", d)
+    unknown = set(d) - set(TABLE_III)
+    if unknown:
+        raise ValueError(f"{path}: unknown scheme parameter(s) {sorted(unknown)}")
+    return {k: float(v) for k, v in d.items()}
+
+
+class _Bar(_RunBar):
+    """Progress line on stderr: optimiser step, loss, parameters."""
+
+    def __init__(self, total, enabled):
+        super().__init__(total, "calibrate", enabled)
+
+    def update(self, k, loss, prm):
+        if not self.enabled:
+            return
+        n = int(20 * min(1.0, k / max(1, self.total)))
+        ps = " ".join(f"{a}={v:.4g}" for a, v in prm.items())
+        sys.stderr.write(f"\r{self.label} [{'#' * n}{'.' * (20 - n)}] {k}/{self.total} "
+                         f"loss={loss:.5g} {ps} {time.perf_counter() - self.t0:.0f}s   ")
+        sys.stderr.flush()
+
+
+def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
+              init: dict | None = None, smooth: float = 1e-4, block: int = 25,
+              patience: int = 8, rtol: float = 1e-3, optimizer=None, progress: bool | None = None,
+              max_failures: int = 5) -> CalibrationResult:
+    """Calibrate ``names`` on several scenes at once with an optax optimiser (Adam by default).
+
+    - ``scenes``: :class:`TrainScene` s or strings ``'name'`` / ``'name@dx'`` (see
+      :func:`parse_scene`; default spacing :func:`default_spacing`).
+    - The objective is the mean over scenes of :func:`final_state_loss`. Parameters are
+      optimised as u = log p (kept positive); ``init`` overrides the starting values (default:
+      the scenes' own, Table III for the paper models).
+    - ``steps``: at most this many optimiser steps; early stop when the best loss has not
+      improved by a relative ``rtol`` for ``patience`` steps.
+    - A scene whose run needs more steps than allotted (the parameters changed the time
+      steps) gets 1.5× as many (one recompile). A step whose run fails (non-finite, or a
+      neighbour overflow) is undone and the learning rate halved (at most ``max_failures`` times).
+    - ``optimizer``: an ``optax.GradientTransformation`` replacing Adam(``lr``).
+
+    Returns a :class:`CalibrationResult` with the best parameters seen and the history.
+    """
+    import optax
+
+    names = tuple(names)
+    bad = [n for n in names if n not in CALIBRATABLE]
+    if bad:
+        raise ValueError(f"cannot calibrate {bad}; choose from {CALIBRATABLE} (tau is not "
+                         "calibrated)")
+    if not names:
+        raise ValueError("no parameters to calibrate")
+    if steps < 0:
+        raise ValueError(f"steps must be >= 0, got {steps}")
+    if progress is None:
+        progress = sys.stderr.isatty()
+    specs = [parse_scene(s) for s in scenes]
+    if not specs:
+        raise ValueError("give at least one scene to calibrate on")
+    init = dict(init or {})
+    for k, v in init.items():
+        if k in names and not (float(v) > 0.0):
+            raise ValueError(f"initial {k} must be > 0 for the log parametrisation, got {v}")
+
+    wall0 = time.perf_counter()
+    preps = [prepare(s, init, block=block) for s in specs]
+    base0 = preps[0].setup.params
+    for k in names:
+        v = float(getattr(base0, k))
+        if not v > 0.0:
+            raise ValueError(f"{k} = {v} cannot be calibrated in log space (must be > 0)")
+    logp = log_params(base0, names)
+    tc = time.perf_counter()
+    compiled = [compile_value_and_grad(p, logp, smooth=smooth) for p in preps]
+    compile_time = time.perf_counter() - tc
+
+    def evaluate_all(lp, regrow=3):
+        """Mean loss and gradient over the scenes. A scene whose run needed more steps than
+        allotted (finite, but t < t_end) gets 1.5× the steps (one recompile) and is redone."""
+        tot, grads, per, ok = 0.0, None, {}, True
+        for i, prep in enumerate(preps):
+            for _ in range(regrow + 1):
+                (val, aux), g = compiled[i](lp)
+                v = float(val)
+                finite = math.isfinite(v) and all(math.isfinite(float(x)) for x in g.values())
+                short = finite and int(aux["code"]) == 0 and float(aux["t"]) < float(
+                    prep.model.t_end)
+                if not short:
+                    break
+                prep.n_steps = int(math.ceil(1.5 * prep.n_steps / prep.block)) * prep.block
+                compiled[i] = compile_value_and_grad(prep, lp, smooth=smooth)
+            per[prep.label] = v
+            ok = ok and bool(aux["ok"]) and finite
+            tot += v / len(preps)
+            g = {k: x / len(preps) for k, x in g.items()}
+            grads = g if grads is None else {k: grads[k] + g[k] for k in g}
+        return tot, grads, per, ok
+
+    opt = optimizer if optimizer is not None else optax.inject_hyperparams(optax.adam)(
+        learning_rate=lr)
+    state = opt.init(logp)
+    history = []
+    bar = _Bar(steps, progress)
+    loss, grads, per, ok = evaluate_all(logp)
+    if not ok:
+        raise ValueError(f"the loss is not defined at the initial parameters ({per})")
+    cur = lambda lp: {k: float(jnp.exp(v)) for k, v in lp.items()}
+    initial_loss = loss
+    best = (loss, 0, cur(logp))
+    since_best, failures, reason = 0, 0, f"reached {steps} steps"
+    cur_lr = lr
+
+    def record(k, loss, per, lp, grads, accepted):
+        history.append({"step": k, "loss": loss, "scenes": per, "params": cur(lp),
+                        "grad": {n: float(g) for n, g in grads.items()} if grads else {},
+                        "lr": cur_lr, "accepted": accepted,
+                        "time": time.perf_counter() - wall0})
+
+    record(0, loss, per, logp, grads, True)
+    bar.update(0, loss, cur(logp))
+    k = 0
+    while k < steps:
+        updates, new_state = opt.update(grads, state, logp)
+        new_lp = optax.apply_updates(logp, updates)
+        n_loss, n_grads, n_per, n_ok = evaluate_all(new_lp)
+        if not n_ok:
+            failures += 1
+            record(k + 1, n_loss, n_per, new_lp, None, False)
+            if failures > max_failures or optimizer is not None:
+                reason = f"a run failed at {cur(new_lp)} ({failures} failures)"
+                break
+            cur_lr *= 0.5
+            state.hyperparams["learning_rate"] = jnp.asarray(cur_lr)
+            continue
+        k += 1
+        logp, state, loss, grads, per = new_lp, new_state, n_loss, n_grads, n_per
+        record(k, loss, per, logp, grads, True)
+        bar.update(k, loss, cur(logp))
+        if loss < best[0] * (1.0 - rtol):
+            since_best = 0
+        else:
+            since_best += 1
+        if loss < best[0]:
+            best = (loss, k, cur(logp))
+        if since_best >= patience:
+            reason = f"early stop: no relative improvement > {rtol:g} in {patience} steps"
+            break
+    bar.close()
+    init_params = {n: float(getattr(base0, n)) for n in names}
+    return CalibrationResult(
+        params=best[2], initial_params=init_params, initial_loss=initial_loss,
+        best_loss=best[0], best_step=best[1], history=history,
+        scenes=[{"label": p.label, "scene": p.spec.scene, "dx": float(p.setup.scene.dx),
+                 "n_clouds": p.setup.n_real, "n_steps": p.n_steps} for p in preps],
+        stop_reason=reason, wall_time=time.perf_counter() - wall0, compile_time=compile_time,
+        settings={"lr": lr, "smooth": smooth, "block": block, "patience": patience,
+                  "rtol": rtol, "names": list(names), "max_steps": steps})
+
+
+def evaluate(scenes, params: dict | None = None, *, smooth: float = 1e-4,
+             progress: bool = False, keep_results: bool = False) -> list[dict]:
+    """Run each scene (plain driver, no gradient) at ``params`` and return one row per scene:
+    the smooth loss (as in training), the normalised L1 error per field (all clouds), ρ's
+    unnormalised L1 (Σ b_i |ρ_i − ρ_exact|) and the status (and the
+    :class:`~pecm_jax.run.Result` under ``'result'`` with ``keep_results``)."""
+    from .run import describe, run
+    from .scene import build
+    rows = []
+    for s in scenes:
+        spec = parse_scene(s)
+        sc, dx, label = resolve(spec)
+        setup = build(sc, spec.method, dx=dx, t_end=spec.t_end, params=params)
+        length = float(np.sum(np.asarray(setup.clouds.b)[np.asarray(setup.clouds.real)]))
+        res = run(setup, progress=progress, on_error="return")
+        sol = setup.scene.exact()
+        scales = _field_scales(sol, setup.extent, setup.scene.t_end)
+        t = jnp.asarray(res.t, setup.dtype)
+        loss, per = final_state_loss(res.clouds, setup.model.mats, sol, t, scales, length,
+                                     smooth=smooth)
+        c = res.clouds
+        p, _ = eos(c, setup.model.mats)
+        err = errors_against(sol, t, c.x, c.rho, c.v, p, c.e, c.b, c.district, c.real)
+        rows.append({"scene": label, "dx": dx, "n_clouds": setup.n_real,
+                     "loss": float(loss), "ok": res.ok, "status": describe(res.status),
+                     "L1_norm": {f: float(err[f]["all"]["L1_norm"]) for f in FIELDS},
+                     "L1_norm_mean": float(np.mean([float(err[f]["all"]["L1_norm"])
+                                                    for f in FIELDS])),
+                     "rho_L1": float(err["rho"]["all"]["L1"])})
+        if keep_results:
+            rows[-1]["result"] = res
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# command line
+
+def _cmd_calibrate(args) -> int:
+    from .cli import _load_params
+    names = tuple(n.strip() for n in args.names.split(",") if n.strip())
+    try:
+        init = _load_params(args.params) or {}
+        res = calibrate(args.scene, steps=args.steps, lr=args.lr, names=names, init=init,
+                        patience=args.patience, progress=not args.quiet)
+    except ValueError as err:
+        print(f"pecm-jax calibrate: error: {err}", file=sys.stderr)
+        return 2
+    print(f"calibrated on {', '.join(s['label'] for s in res.scenes)}: loss "
+          f"{res.initial_loss:.5g} -> {res.best_loss:.5g} ({100 * res.reduction:.1f} % lower, "
+          f"best step {res.best_step}; {res.stop_reason}); wall {res.wall_time:.0f} s "
+          f"(compile {res.compile_time:.0f} s)")
+    for k, v in res.params.items():
+        print(f"  {k:6s} {res.initial_params[k]:.6g} -> {v:.6g}")
+    if args.out:
+        save_params(args.out, res)
+        print(f"wrote {args.out} (use: pecm-jax run SCENE --params {args.out})")
+    return 0
+
+
+def add_cli(sub) -> None:
+    c = sub.add_parser("calibrate", help="calibrate alpha, beta, delta, theta by gradient descent "
+                       "against the exact solutions")
+    c.add_argument("scene", nargs="+", help="training scenes: a shipped name or .toml path, "
+                   "optionally @dx in metres (default: twice the scene's dx, 4x on a fixed "
+                   "domain: model1 -> 2 mm, sod -> 0.01), e.g. model1 sod")
+    c.add_argument("--steps", type=int, default=40, help="optimiser steps (default 40)")
+    c.add_argument("--lr", type=float, default=0.1, help="Adam learning rate in log space "
+                   "(default 0.1)")
+    c.add_argument("--names", default=",".join(DEFAULT_NAMES), help="comma-separated parameters "
+                   f"(default {','.join(DEFAULT_NAMES)}; also {','.join(OPTIONAL_NAMES)})")
+    c.add_argument("--params", default=None, help="JSON file of starting parameters")
+    c.add_argument("--patience", type=int, default=8, help="early stop after this many steps "
+                   "without improvement")
+    c.add_argument("--out", default=None, help="write the calibrated parameters (JSON)")
+    c.add_argument("--quiet", action="store_true", help="no progress bar")
+    c.set_defaults(fn=_cmd_calibrate)

@@ -1,0 +1,126 @@
+"""Gradient calibration: reverse mode against central differences and forward mode, the optax
+loop, the CLI and its parameter file, and the notebook (reduced size)."""
+
+import json
+import math
+import os
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import pecm_jax as pj
+from pecm_jax import calibrate as C
+from pecm_jax.cli import _load_params, main
+
+ROOT = Path(__file__).resolve().parents[1]
+NOTEBOOK = ROOT / "notebooks" / "calibrate.ipynb"
+SMALL = "model1@6e-3"     # 50 real clouds, 75 steps to t_end: small enough for a test
+
+
+@pytest.fixture(scope="module")
+def small():
+    return C.prepare(SMALL)
+
+
+def test_reverse_mode_matches_central_differences_and_forward_mode(small):
+    """value_and_grad through the whole lax.scan run (checkpointed blocks) against central
+    differences (step 1e-4 in log space) and jax.jvp, for each of α, β, δ, θ, in float64."""
+    prep = small
+    assert prep.setup.dtype == jnp.float64
+    lp = C.log_params(prep.setup.params)
+    (val, aux), grad = C.compile_value_and_grad(prep, lp)(lp)
+    assert bool(aux["ok"]) and float(aux["t"]) == pytest.approx(float(prep.model.t_end))
+    f = C.make_loss(prep)
+    with C.vmapped_pair_loops():
+        jvp = jax.jit(lambda l, t: jax.jvp(lambda q: f(q)[0], (l,), (t,))).lower(lp, lp).compile()
+    # the primal of jvp is the forward loss: it serves the finite differences too
+    assert float(jvp(lp, lp)[0]) == pytest.approx(float(val), rel=1e-12)
+    for name in C.DEFAULT_NAMES:
+        g = float(grad[name])
+        assert math.isfinite(g) and g != 0.0, name
+        tangent = {k: jnp.asarray(1.0 if k == name else 0.0) for k in lp}
+        g_fwd = float(jvp(lp, tangent)[1])
+        assert abs(g_fwd - g) <= 1e-10 * abs(g), (name, g, g_fwd)
+        fds = []
+        for h in (1e-4, 1e-5):
+            up = float(jvp({**lp, name: lp[name] + h}, tangent)[0])
+            dn = float(jvp({**lp, name: lp[name] - h}, tangent)[0])
+            fds.append((up - dn) / (2 * h))
+        # two FD steps agree with each other (no compression/heat gate flipped between the
+        # perturbed runs: a flip would show as a jump of order 1/h) and with reverse mode
+        assert abs(fds[0] - fds[1]) <= 1e-4 * abs(g), (name, fds)
+        assert abs(fds[0] - g) <= 1e-4 * abs(g), (name, g, fds[0])
+
+
+def test_loss_is_the_smoothed_normalised_l1_error(small):
+    """The loss equals the mean normalised L1 error of the metrics to within the smoothing."""
+    from pecm_jax.metrics import errors_against
+    from pecm_jax.run import run
+    prep = small
+    res = run(prep.setup, progress=False)
+    c = res.clouds
+    p, _ = pj.scheme.eos(c, prep.model.mats)
+    t = jnp.asarray(res.t)
+    err = errors_against(prep.solution, t, c.x, c.rho, c.v, p, c.e, c.b, c.district, c.real)
+    loss, per = C.final_state_loss(c, prep.model.mats, prep.solution, t, prep.scales,
+                                   prep.length, smooth=1e-4)
+    for f in ("rho", "v", "p", "e"):
+        # same L1, only normalised by fixed L and s_f (within 5 %) and rounded off by κ
+        l1 = float(err[f]["all"]["L1"]) / (prep.length * prep.scales[f])
+        assert float(per[f]) <= l1 + 1e-15
+        assert float(per[f]) >= l1 - 1e-4 * 1.05
+    assert 0.0 < float(loss) < 0.2
+
+
+def test_calibrate_cli_lowers_the_loss_and_writes_a_params_file(tmp_path, capsys):
+    out = tmp_path / "params.json"
+    rc = main(["calibrate", SMALL, "--steps", "3", "--lr", "0.1", "--out", str(out), "--quiet"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "alpha" in text and "lower" in text
+    d = json.loads(out.read_text())
+    cal = d["calibration"]
+    assert cal["best_loss"] < cal["initial_loss"]
+    assert len(cal["history"]) >= 2 and all(h["loss"] > 0 for h in cal["history"])
+    assert set(d["params"]) == set(C.DEFAULT_NAMES) and all(v > 0 for v in d["params"].values())
+    # the round trip: run --params reads what calibrate wrote, and the run uses those values
+    prm = _load_params(str(out))
+    assert prm == d["params"] == C.load_params(out)
+    s = pj.build(pj.load_scene("model1"), "pecm", dx=6e-3, params=prm)
+    for k, v in prm.items():
+        assert float(getattr(s.params, k)) == v
+    assert float(s.params.tau) == 0.1                  # not calibrated, stays Table III
+    assert main(["run", "model1", "--dx", "6e-3", "--params", str(out), "--quiet"]) == 0
+    assert "normalised L1 error" in capsys.readouterr().out
+
+
+def test_bad_input_is_refused_with_a_message(capsys):
+    with pytest.raises(ValueError, match="tau is not calibrated"):
+        C.calibrate([SMALL], names=("tau",))
+    with pytest.raises(ValueError, match="bad spacing"):
+        C.parse_scene("sod@abc")
+    with pytest.raises(ValueError, match="must be > 0"):
+        C.calibrate([SMALL], init={"delta": -0.1}, steps=1)
+    assert main(["calibrate", "sod@-1", "--quiet"]) == 2
+    assert "error" in capsys.readouterr().err
+
+
+def test_notebook_runs_in_fast_mode():
+    import nbformat
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(NOTEBOOK, as_version=4)
+    assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), \
+        "store the notebook without outputs"
+    os.environ["PECM_NOTEBOOK_FAST"] = "1"
+    try:
+        NotebookClient(nb, timeout=300, kernel_name="python3",
+                       resources={"metadata": {"path": str(NOTEBOOK.parent)}}).execute()
+    finally:
+        os.environ.pop("PECM_NOTEBOOK_FAST", None)
+    text = "\n".join(o.get("text", "") for c in nb.cells for o in c.get("outputs", ()))
+    assert "FAST MODE" in text and "training loss" in text
+    assert np.isfinite(float(text.split("training loss reduction:")[1].split("%")[0]))
