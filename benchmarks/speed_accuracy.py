@@ -5,11 +5,12 @@ table, the settings to pick per error budget) and ``docs/figures/pareto_speed_ac
 
     python benchmarks/speed_accuracy.py            # the full grid (~128 runs)
     python benchmarks/speed_accuracy.py --quick    # 2 ΔX, one scene: a smoke run
+    python benchmarks/speed_accuracy.py --resume   # continue an interrupted run
 
 Each run goes through the driver (:func:`pecm_jax.run.run`): wall time excludes the compile,
 which is reported separately (a compile is shared by the runs of one padded size, method,
 precision and n_c: τ is an array parameter). The wall time is the minimum of ``--repeats``
-calls; a run is cut (and marked stopped) at 10 × its initial-step estimate. The error is the normalised L1 error (:func:`pecm_jax.metrics.errors_against`,
+calls (one call for runs over 5 s); a run is cut (and marked stopped) at 10 × its initial-step estimate. The error is the normalised L1 error (:func:`pecm_jax.metrics.errors_against`,
 L1/(L·max|exact|) over the real clouds, both districts) of ρ, v, p and e, and their mean. Runs
 that stopped (a refused step) are kept in the table, measured at their last good state, and
 marked; they are never picked as a recommendation.
@@ -39,7 +40,7 @@ from pecm_jax.metrics import errors_against
 from pecm_jax.run import describe, estimate_steps
 
 ROOT = Path(__file__).resolve().parents[1]
-DX = {"model1": [2e-3, 1e-3, 5e-4, 2.5e-4], "sod": [1e-2, 5e-3, 2.5e-3, 1.25e-3]}
+DX = {"model1": [2e-3, 1e-3, 5e-4, 2.5e-4], "sod": [2e-2, 1e-2, 5e-3, 2.5e-3]}
 TAUS = [0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0]
 FIELDS = ("rho", "v", "p", "e")
 
@@ -55,7 +56,7 @@ def one_run(scene, method, precision, n_c, dx, tau, repeats):
         if res is None:
             res, compile_time = r, r.compile_time
         best = min(best, r.wall_time)
-        if not r.ok:
+        if not r.ok or r.wall_time > 5.0:     # long runs: one call is enough
             break
     f = res.fields()
     err = errors_against(scene.exact(), res.t, f["x"], f["rho"], f["v"], f["p"], f["e"],
@@ -191,6 +192,10 @@ def write_doc(rows, taus, args, path, fig_rel, elapsed):
         L.append("Pareto front (no other run is both faster and more accurate): " + "; ".join(
             label(r) for r in fr) + ".\n")
     L.append(_observations(rows, args.scenes))
+    L.append("## Batched sweeps\n")
+    L.append("Several members in one vmapped program (`pecm_jax.sweep.sweep`, `pecm-jax order`) "
+             "against separate calls: `benchmarks/sweep_throughput.py`, figures and the cost of "
+             "batching in `docs/order.md` (\"Cost of the sweeps\").\n")
     L.append("## All runs\n")
     L.append("| scene | method | prec | n_c | ΔX | τ | wall s | compile s | steps | clouds | "
              "ρ | v | p | e | err | status |")
@@ -248,12 +253,33 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2 coarse ΔX, Sod only, 1 repeat")
     ap.add_argument("--scenes", nargs="+", default=None, choices=list(DX))
-    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=2,
+                    help="calls per run, the minimum wall time is kept (runs over 5 s: one)")
+    ap.add_argument("--resume", action="store_true",
+                    help="reuse the rows of an interrupted run (JSON.partial)")
     ap.add_argument("--doc", default=str(ROOT / "docs" / "speed_accuracy.md"))
     ap.add_argument("--fig", default=str(ROOT / "docs" / "figures" / "pareto_speed_accuracy.png"))
     ap.add_argument("--json", default=str(ROOT / "results" / "speed_accuracy.json"))
+    ap.add_argument("--from-json", default=None,
+                    help="only re-render the page and figure from a finished run's JSON")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
+    if args.from_json:
+        d = json.loads(Path(args.from_json).read_text())
+        rows = d["rows"]
+        args.scenes = [s for s in DX if any(r["scene"] == s for r in rows)]
+        src = d["tau_max"]
+        part = Path(args.from_json + ".partial")
+        if any(not isinstance(v, list) for v in src.values()) and part.exists():
+            src = json.loads(part.read_text())["tau"]      # (τ_max, search trail)
+        taus = {tuple(int(x) if x.isdigit() else x for x in k.split("/")):
+                (v[0], [tuple(t) for t in v[1]]) if isinstance(v, list) else (v, [])
+                for k, v in src.items()}
+        plot(rows, args.scenes, args.fig)
+        write_doc(rows, taus, args, args.doc, os.path.relpath(args.fig, Path(args.doc).parent),
+                  d.get("elapsed", float("nan")))
+        print(Path(args.doc).read_text())
+        return 0
     if args.quick:
         args.scenes = args.scenes or ["sod"]
         args.repeats = 1
@@ -265,11 +291,27 @@ def main(argv=None):
     t0 = time.perf_counter()
     rows, taus = [], {}
     combos = [(m, p, nc) for m in ("pecm", "rkpm") for p in ("f64", "f32") for nc in (0, 1)]
+    partial = Path(args.json + ".partial")
+    done = json.loads(partial.read_text()) if args.resume and partial.exists() else {
+        "rows": [], "tau": {}}
+    key = lambda r: (r["scene"], r["method"], r["precision"], r["n_c"], r["dx"], r["tau"])
+    have = {key(r): r for r in done["rows"]}
+
+    def save():
+        partial.parent.mkdir(parents=True, exist_ok=True)
+        partial.write_text(json.dumps({"rows": rows, "tau": {"/".join(map(str, k)): v for k, v
+                                                             in taus.items()}}))
     for sc_name in args.scenes:
         scene = pj.load_scene(sc_name)
         for m in ("pecm", "rkpm"):
             for nc in (0, 1):
-                taus[(sc_name, m, nc)] = tau_max(scene, m, nc, dx[sc_name][0], log)
+                tk = f"{sc_name}/{m}/{nc}"
+                if tk in done["tau"]:
+                    t, trail = done["tau"][tk]
+                    taus[(sc_name, m, nc)] = (t, [tuple(x) for x in trail])
+                else:
+                    taus[(sc_name, m, nc)] = tau_max(scene, m, nc, dx[sc_name][0], log)
+                    save()
         total = len(combos) * len(dx[sc_name]) * 2
         k = 0
         for m, p, nc in combos:
@@ -277,15 +319,18 @@ def main(argv=None):
             for d in dx[sc_name]:
                 for tau in sorted({0.1, tmax}):
                     k += 1
-                    r = one_run(scene, m, p, nc, d, tau, args.repeats)
+                    kk = (sc_name, m, p, nc, d, tau)
+                    r = have[kk] if kk in have else one_run(scene, m, p, nc, d, tau,
+                                                            args.repeats)
                     rows.append(r)
+                    save()
                     log(f"[{sc_name} {k}/{total} {time.perf_counter() - t0:6.0f}s] {label(r)}: "
                         f"err {r['err_mean']:.3g} wall {r['wall']:.3f}s compile "
                         f"{r['compile']:.2f}s steps {r['steps']} {'' if r['ok'] else 'STOPPED'}")
     elapsed = time.perf_counter() - t0
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.json).write_text(json.dumps({"rows": rows, "tau_max": {
-        "/".join(map(str, k)): v[0] for k, v in taus.items()}}, indent=1))
+    Path(args.json).write_text(json.dumps({"rows": rows, "elapsed": elapsed, "tau_max": {
+        "/".join(map(str, k)): v for k, v in taus.items()}}, indent=1))
     plot(rows, args.scenes, args.fig)
     fig_rel = os.path.relpath(args.fig, Path(args.doc).parent)
     write_doc(rows, taus, args, args.doc, fig_rel, elapsed)

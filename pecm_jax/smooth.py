@@ -142,9 +142,9 @@ class SimpleWave:
     def build(self, method: str = "pecm", *, dx: float | None = None, n_c: int = 1,
               **kw) -> Setup:
         """:func:`pecm_jax.scene.build` of the background, then the real clouds get the pulse
-        (ρ, v, e and m = ρ ΔX; h stays h0). ``n_c`` defaults to 1: with n_c = 0 the corrected
-        gradient is not first-order consistent on the lattice (h0 = 1.5 ΔX), a resolution-independent
-        error in the wave speed (see ``docs/order.md``). ``kw`` as for :func:`~pecm_jax.scene.build`
+        (ρ, v, e and m = ρ ΔX; h stays h0). ``n_c`` defaults to 1 (the linearly consistent
+        correction, the natural choice for a smooth problem; on the initial uniform lattice it
+        equals n_c = 0). ``docs/order.md`` has the measured orders and what limits them. ``kw`` as for :func:`~pecm_jax.scene.build`
         (``t_end`` may not be changed here: construct another :class:`SimpleWave`)."""
         if "t_end" in kw:
             raise SceneError("SimpleWave.build: set t_end on the SimpleWave, not per build")
@@ -165,7 +165,12 @@ class SimpleWave:
         return setup
 
 
-SMOOTH_SCENES = {"simple_wave": SimpleWave()}
+SMOOTH_SCENES = {
+    "simple_wave": SimpleWave(),
+    # a weak (nearly acoustic) pulse: the steepening is 20x weaker, so the O(A²) lattice error
+    # of the distorted cloud spacing stays below the discretisation error (docs/order.md)
+    "acoustic_pulse": SimpleWave(name="acoustic_pulse", amplitude=1e-3, t_end=0.25),
+}
 
 
 def is_smooth(name) -> bool:

@@ -325,6 +325,7 @@ def plot_order(dxs, runs: dict, path=None, metric: str = "L1", district: str = "
     import matplotlib
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401
     dxs = np.asarray(dxs, dtype=float)
     fig, axes = plt.subplots(1, len(FIELDS), figsize=(13, 3.6), constrained_layout=True)
     for ax, fld in zip(axes, FIELDS):
@@ -337,6 +338,9 @@ def plot_order(dxs, runs: dict, path=None, metric: str = "L1", district: str = "
             for p, ls in ((1, ":"), (2, "--")):
                 ax.loglog(dxs, ref[0] * (dxs / dxs[0]) ** p, "k" + ls, lw=0.8,
                           label=f"slope {p}")
+        ax.set_xticks(dxs, [f"{d:.3g}" for d in dxs], minor=False)
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.tick_params(axis="x", labelrotation=30, labelsize=7)
         ax.set_xlabel("ΔX [m]")
         ax.set_title(fld)
         ax.grid(alpha=0.3, which="both")
@@ -391,12 +395,15 @@ def _cmd_order(args):
         summary["runs"][m] = {"errors": errs, "order": fits[m], "ok": [r.ok for r in res],
                               "steps": [r.steps for r in res], "wall_time": res.wall_time,
                               "compile_time": res.compile_time}
-    js = out_dir / f"{stem}.json"
-    js.write_text(json.dumps(summary, indent=1))
-    fig_path = Path(args.plot) if args.plot else out_dir / f"{stem}.png"
-    prm = ", ".join(f"{k}={v:g}" for k, v in (kw["params"] or {}).items()) or "Table III"
-    plot_order(dxs, runs, fig_path, args.metric,
-               title=f"{name}: observed order, h0 = {h0:g} ΔX, {prm}, {args.precision}")
+        # written after every method, so a long second method does not lose the first
+        js = out_dir / f"{stem}.json"
+        js.write_text(json.dumps(summary, indent=1))
+        fig_path = Path(args.plot) if args.plot else out_dir / f"{stem}.png"
+        prm = ", ".join(f"{k}={v:g}" for k, v in (kw["params"] or {}).items()) or "Table III"
+        plot_order(dxs, runs, fig_path, args.metric,
+                   title=f"{name}: observed order, h0 = {h0:g} ΔX, {prm}, {args.precision}")
+        import matplotlib.pyplot as plt
+        plt.close("all")
     print(f"wrote {js} and {fig_path}")
     return 0
 
@@ -420,7 +427,7 @@ def add_cli(sub):
     """``pecm-jax order SCENE --dx ...``: a vmapped resolution sweep, fitted orders, figure."""
     o = sub.add_parser("order", help="observed order of accuracy from a vmapped resolution sweep")
     o.add_argument("scene", help="a shipped scene, a .toml path, or a smooth scene "
-                   "(simple_wave)")
+                   "(simple_wave, acoustic_pulse)")
     o.add_argument("--dx", type=float, nargs="+", default=[2e-3, 1e-3, 5e-4, 2.5e-4],
                    help="initial spacings [m] (default 2e-3 1e-3 5e-4 2.5e-4)")
     o.add_argument("--methods", default="pecm,rkpm", help="comma-separated (default pecm,rkpm)")
