@@ -77,6 +77,7 @@ class TrainScene:
     dx: float | None = None
     t_end: float | None = None
     method: str = "pecm"
+    options: tuple = ()      # scheme Options overrides, as sorted (key, value) pairs
 
 
 
@@ -149,7 +150,8 @@ def prepare(spec: TrainScene | str, params: dict | None = None, *, block: int = 
     from .scene import build
     spec = parse_scene(spec)
     sc, dx, label = resolve(spec)
-    setup = build(sc, spec.method, dx=dx, t_end=spec.t_end, params=params, check=check)
+    setup = build(sc, spec.method, dx=dx, t_end=spec.t_end, params=params, check=check,
+                  options=dict(spec.options) or None)
     res = run(setup, progress=False, on_error="return")
     if not res.ok:
         from .run import describe
@@ -277,7 +279,8 @@ class CalibrationResult:
         return 1.0 - self.best_loss / self.initial_loss
 
     def to_dict(self) -> dict:
-        return {"params": dict(self.params),
+        opts = dict(self.settings.get("options") or {})
+        return {"params": dict(self.params), "options": opts,
                 "calibration": {"initial_params": self.initial_params,
                                 "initial_loss": self.initial_loss, "best_loss": self.best_loss,
                                 "reduction": self.reduction, "best_step": self.best_step,
@@ -328,7 +331,7 @@ class _Bar(_RunBar):
 def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
               init: dict | None = None, smooth: float = 1e-4, block: int = 25,
               patience: int = 8, rtol: float = 1e-3, optimizer=None, progress: bool | None = None,
-              max_failures: int = 5) -> CalibrationResult:
+              max_failures: int = 5, options: dict | None = None) -> CalibrationResult:
     """Calibrate ``names`` on several scenes at once with an optax optimiser (Adam by default).
 
     - ``scenes``: :class:`TrainScene` s or strings ``'name'`` / ``'name@dx'`` (see
@@ -342,6 +345,9 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
       steps) gets 1.5× as many (one recompile). A step whose run fails (non-finite, or a
       neighbour overflow) is undone and the learning rate halved (at most ``max_failures`` times).
     - ``optimizer``: an ``optax.GradientTransformation`` replacing Adam(``lr``).
+    - ``options``: scheme :class:`~pecm_jax.scheme.Options` overrides for every scene (e.g.
+      ``{'kernel_h': 'h_ij'}``); saved with the result (``pecm-jax run --options FILE`` reads
+      them back).
 
     Returns a :class:`CalibrationResult` with the best parameters seen and the history.
     """
@@ -358,7 +364,7 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
         raise ValueError(f"steps must be >= 0, got {steps}")
     if progress is None:
         progress = sys.stderr.isatty()
-    specs = [parse_scene(s) for s in scenes]
+    specs = [_with_options(parse_scene(s), options) for s in scenes]
     if not specs:
         raise ValueError("give at least one scene to calibrate on")
     init = dict(init or {})
@@ -458,11 +464,21 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
                  "n_clouds": p.setup.n_real, "n_steps": p.n_steps} for p in preps],
         stop_reason=reason, wall_time=time.perf_counter() - wall0, compile_time=compile_time,
         settings={"lr": lr, "smooth": smooth, "block": block, "patience": patience,
-                  "rtol": rtol, "names": list(names), "max_steps": steps})
+                  "rtol": rtol, "names": list(names), "max_steps": steps,
+                  "options": dict(options or {})})
+
+
+def _with_options(spec: TrainScene, options: dict | None) -> TrainScene:
+    """``spec`` with the scheme ``options`` merged over its own."""
+    if not options:
+        return spec
+    return dataclasses.replace(spec, options=tuple(sorted({**dict(spec.options),
+                                                            **options}.items())))
 
 
 def evaluate(scenes, params: dict | None = None, *, smooth: float = 1e-4,
-             progress: bool = False, keep_results: bool = False) -> list[dict]:
+             progress: bool = False, keep_results: bool = False,
+             options: dict | None = None) -> list[dict]:
     """Run each scene (plain driver, no gradient) at ``params`` and return one row per scene:
     the smooth loss (as in training), the normalised L1 error per field (all clouds), ρ's
     unnormalised L1 (Σ b_i |ρ_i − ρ_exact|) and the status (and the
@@ -471,9 +487,10 @@ def evaluate(scenes, params: dict | None = None, *, smooth: float = 1e-4,
     from .scene import build
     rows = []
     for s in scenes:
-        spec = parse_scene(s)
+        spec = _with_options(parse_scene(s), options)
         sc, dx, label = resolve(spec)
-        setup = build(sc, spec.method, dx=dx, t_end=spec.t_end, params=params)
+        setup = build(sc, spec.method, dx=dx, t_end=spec.t_end, params=params,
+                      options=dict(spec.options) or None)
         length = float(np.sum(np.asarray(setup.clouds.b)[np.asarray(setup.clouds.real)]))
         res = run(setup, progress=progress, on_error="return")
         sol = setup.scene.exact()
@@ -503,8 +520,10 @@ def _cmd_calibrate(args) -> int:
     names = tuple(n.strip() for n in args.names.split(",") if n.strip())
     try:
         init = _load_params(args.params) or {}
+        from .cli import _load_options
         res = calibrate(args.scene, steps=args.steps, lr=args.lr, names=names, init=init,
-                        patience=args.patience, progress=not args.quiet)
+                        patience=args.patience, progress=not args.quiet,
+                        options=_load_options(args.options))
     except ValueError as err:
         print(f"pecm-jax calibrate: error: {err}", file=sys.stderr)
         return 2
@@ -516,7 +535,8 @@ def _cmd_calibrate(args) -> int:
         print(f"  {k:6s} {res.initial_params[k]:.6g} -> {v:.6g}")
     if args.out:
         save_params(args.out, res)
-        print(f"wrote {args.out} (use: pecm-jax run SCENE --params {args.out})")
+        more = f" --options {args.out}" if args.options else ""
+        print(f"wrote {args.out} (use: pecm-jax run SCENE --params {args.out}{more})")
     return 0
 
 
@@ -532,6 +552,8 @@ def add_cli(sub) -> None:
     c.add_argument("--names", default=",".join(DEFAULT_NAMES), help="comma-separated parameters "
                    f"(default {','.join(DEFAULT_NAMES)}; also {','.join(OPTIONAL_NAMES)})")
     c.add_argument("--params", default=None, help="JSON file of starting parameters")
+    c.add_argument("--options", default=None, help="scheme options for every scene, inline JSON "
+                   "or a JSON file (e.g. '{\"kernel_h\": \"h_ij\"}'); saved in --out")
     c.add_argument("--patience", type=int, default=8, help="early stop after this many steps "
                    "without improvement")
     c.add_argument("--out", default=None, help="write the calibrated parameters (JSON)")

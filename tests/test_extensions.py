@@ -93,3 +93,13 @@ def test_same_material_heat_flux_keeps_the_metal_cool(paper_scenes):
         return float(err["e"]["d1"]["L1_norm"])
 
     assert metal_e_error({"heat_pairs": "same_material"}) < 0.3 * metal_e_error(None)
+
+
+def test_calibration_scenes_carry_the_options():
+    """The calibration loss sees the same scheme as a run with the options: Model 2 stays exact
+    (loss at round-off) and the options reach the model's static configuration."""
+    from pecm_jax import calibrate as cal
+    rows = cal.evaluate(["model2@0.004"], options=EXT, keep_results=True)
+    assert rows[0]["ok"] and rows[0]["loss"] < 1e-10
+    spec = cal._with_options(cal.parse_scene("model2@0.004"), EXT)
+    assert dict(spec.options) == EXT
