@@ -1,5 +1,15 @@
-import jax
-import pytest
+import os
+import tempfile
+from pathlib import Path
+
+# A persistent compilation cache shared by the test process and the notebook kernels it starts
+# (they inherit the environment): the notebooks compile many of the programs the tests already
+# compiled. Set before jax is imported; an existing setting wins.
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR",
+                      str(Path(tempfile.gettempdir()) / "pecm-jax-test-compilation-cache"))
+
+import jax  # noqa: E402
+import pytest  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
@@ -10,3 +20,27 @@ import pecm_jax  # noqa: E402,F401
 @pytest.fixture(scope="session")
 def paper_scenes():
     return {n: pecm_jax.load_scene(n) for n in pecm_jax.list_scenes()}
+
+
+def run_notebook(path, env: dict | None = None, timeout: int = 600) -> str:
+    """Execute the notebook at ``path`` top to bottom (in its own directory, with ``env`` set
+    for the kernel) and return the text of all its outputs. The notebook must be stored
+    without outputs."""
+    import nbformat  # part of the test extra: fail if missing
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(path, as_version=4)
+    assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), \
+        f"store {path} without outputs"
+    old = {k: os.environ.get(k) for k in (env or {})}
+    os.environ.update(env or {})
+    try:
+        NotebookClient(nb, timeout=timeout, kernel_name="python3",
+                       resources={"metadata": {"path": str(Path(path).parent)}}).execute()
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    return "\n".join(o.get("text", "") for c in nb.cells for o in c.get("outputs", ()))

@@ -14,6 +14,7 @@ import pytest
 import pecm_jax as pj
 from pecm_jax import calibrate as C
 from pecm_jax.cli import _load_params, main
+from conftest import run_notebook
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK = ROOT / "notebooks" / "calibrate.ipynb"
@@ -109,18 +110,6 @@ def test_bad_input_is_refused_with_a_message(capsys):
 
 
 def test_notebook_runs_in_fast_mode():
-    import nbformat
-    from nbclient import NotebookClient
-
-    nb = nbformat.read(NOTEBOOK, as_version=4)
-    assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), \
-        "store the notebook without outputs"
-    os.environ["PECM_NOTEBOOK_FAST"] = "1"
-    try:
-        NotebookClient(nb, timeout=300, kernel_name="python3",
-                       resources={"metadata": {"path": str(NOTEBOOK.parent)}}).execute()
-    finally:
-        os.environ.pop("PECM_NOTEBOOK_FAST", None)
-    text = "\n".join(o.get("text", "") for c in nb.cells for o in c.get("outputs", ()))
+    text = run_notebook(NOTEBOOK, {"PECM_NOTEBOOK_FAST": "1"})
     assert "FAST MODE" in text and "training loss" in text
     assert np.isfinite(float(text.split("training loss reduction:")[1].split("%")[0]))

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from pecm_jax import paper
 from pecm_jax.cli import main
+from conftest import run_notebook
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK = ROOT / "notebooks" / "paper_models.ipynb"
@@ -62,17 +63,5 @@ def test_cli_paper_subcommand(tmp_path, capsys):
 
 
 def test_notebook_runs_in_fast_mode():
-    import nbformat  # part of the test extra: fail if missing
-    from nbclient import NotebookClient
-
-    nb = nbformat.read(NOTEBOOK, as_version=4)
-    assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), \
-        "store the notebook without outputs"
-    os.environ["PECM_NOTEBOOK_FAST"] = "1"
-    try:
-        NotebookClient(nb, timeout=300, kernel_name="python3",
-                       resources={"metadata": {"path": str(NOTEBOOK.parent)}}).execute()
-    finally:
-        os.environ.pop("PECM_NOTEBOOK_FAST", None)
-    text = "\n".join(o.get("text", "") for c in nb.cells for o in c.get("outputs", ()))
+    text = run_notebook(NOTEBOOK, {"PECM_NOTEBOOK_FAST": "1"})
     assert "DX = 4 mm" in text
