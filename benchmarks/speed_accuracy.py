@@ -122,9 +122,10 @@ def plot(rows, scenes, path):
                 label="Pareto front")
         for (m, p), c in colors.items():
             ax.scatter([], [], color=c, label=f"{m.upper()} {p}")
-        ax.scatter([], [], marker="o", color="gray", label="n_c = 0 (filled: τ = 0.1)")
-        ax.scatter([], [], marker="s", facecolors="none", edgecolors="gray",
-                   label="n_c = 1 (open: τ = τ_max)")
+        ax.scatter([], [], marker="o", color="gray", label="circle: n_c = 0")
+        ax.scatter([], [], marker="s", color="gray", label="square: n_c = 1")
+        ax.scatter([], [], marker="o", color="k", label="filled: τ = 0.1")
+        ax.scatter([], [], marker="o", facecolors="none", edgecolors="k", label="open: τ = τ_max")
         ax.scatter([], [], marker="x", color="gray", label="stopped")
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -137,12 +138,14 @@ def plot(rows, scenes, path):
 
 
 def recommend(rows, scene):
+    """(budget, fastest finished run within it) for budgets at the Pareto front's errors
+    (rounded up to three digits), loosest first."""
     rs = [r for r in rows if r["scene"] == scene and r["ok"]]
-    errs = sorted(r["err_mean"] for r in rs)
-    if not errs:
+    if not rs:
         return []
-    budgets = sorted({float(f"{b:.1g}") for b in np.geomspace(errs[0] * 1.05, errs[-1], 4)},
-                     reverse=True)
+    up2 = lambda e: float(np.ceil(e / 10 ** (np.floor(np.log10(e)) - 2)) *
+                          10 ** (np.floor(np.log10(e)) - 2))
+    budgets = sorted({up2(r["err_mean"]) for r in pareto(rs)}, reverse=True)
     out = []
     for b in budgets:
         cand = [r for r in rs if r["err_mean"] <= b]
@@ -164,6 +167,10 @@ def write_doc(rows, taus, args, path, fig_rel, elapsed):
     L.append(f"Measured on a **shared 2-core x86_64 CPU** (other jobs were running; timings are "
              f"noisy, the minimum of repeats is given), jax {jax.__version__}, Python "
              f"{platform.python_version()}; the whole script took {elapsed / 60:.1f} min.\n")
+    L.append(f"Of that, {sum(r['compile'] for r in rows) / 60:.1f} min were XLA compiles (the "
+             f"compile column; 8–50 s each under the load, 3–7 s on a quiet machine) and "
+             f"{sum(r['wall'] for r in rows) / 60:.1f} min the timed runs (the τ_max search and "
+             "the repeats are the rest).\n")
     L.append("Reproduce: `python benchmarks/speed_accuracy.py" + (" --quick" if args.quick else "")
              + "` (writes this page, the figure and `results/speed_accuracy.json`).\n")
     L.append("## τ_max\n")
@@ -185,9 +192,17 @@ def write_doc(rows, taus, args, path, fig_rel, elapsed):
         L.append(f"**{sc}**\n")
         L.append("| error budget | pick | error | wall [s] | steps | clouds |\n|---:|---|---:|---:|---:|---:|")
         for b, r in recommend(rows, sc):
-            L.append(f"| ≤ {b:.2g} | {label(r)} | {r['err_mean']:.3g} | {r['wall']:.3f} | "
+            L.append(f"| ≤ {b:.3g} | {label(r)} | {r['err_mean']:.3g} | {r['wall']:.3f} | "
                      f"{r['steps']} | {r['clouds']} |")
         fr = pareto([r for r in rows if r["scene"] == sc])
+        kinds = lambda k: ", ".join(sorted({str(r[k]) for r in fr}))
+        L.append("")
+        L.append(f"On the front: method {kinds('method').upper()}; precision {kinds('precision')}; "
+                 f"n_c {kinds('n_c')}; τ {kinds('tau')}. To go below an error budget, refine ΔX "
+                 "along the front. τ = τ_max and float32 cost little or no accuracy in the median "
+                 "(see the measured ratios; at the coarsest ΔX a large τ can cost up to 1.3×) and "
+                 "are the cheaper choice; RKPM is never on the front. Where the error stops "
+                 "falling with ΔX (Sod, see docs/order.md), refining buys nothing.")
         L.append("")
         L.append("Pareto front (no other run is both faster and more accurate): " + "; ".join(
             label(r) for r in fr) + ".\n")
