@@ -18,8 +18,11 @@ running), and a ``lax.cond`` under ``vmap`` becomes a select, so branches skippe
 Several devices: with ``shard=True`` (default: when more than one device is visible) the batch axis
 is split over a one-axis :class:`jax.sharding.Mesh` of all devices with a
 :class:`jax.sharding.NamedSharding` (the inputs are ``jax.device_put`` with it and the jitted chunk
-runs where its data lives); multi-host works the same once ``jax.distributed.initialize()`` has
-been called, since ``jax.devices()`` then lists every host's devices. The batch is padded with
+runs where its data lives). Multi-host: call ``jax.distributed.initialize()`` first, after which
+``jax.devices()`` lists every host's devices and the mesh spans them; the host-local inputs would
+then have to be assembled with ``jax.make_array_from_process_local_data`` rather than
+``jax.device_put`` (not implemented or tested here: one host; the 4-device sharding is tested
+with ``--xla_force_host_platform_device_count=4``). The batch is padded with
 copies of its last member up to a multiple of the device count; the copies are dropped.
 
 Order of accuracy: :func:`observed_order` fits log(error) = q log(ΔX) + c by least squares per
