@@ -41,7 +41,6 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import pecm_jax  # noqa: F401  (float64)
+from conftest import run_notebook
 from pecm_jax.run import run
 from pecm_jax.scene import SceneError, build, load_scene
 from pecm_jax.smooth import SimpleWave
@@ -181,17 +182,5 @@ def test_observed_order_least_squares_and_spread():
 
 
 def test_notebook_runs_in_fast_mode():
-    import nbformat
-    from nbclient import NotebookClient
-
-    nb = nbformat.read(NOTEBOOK, as_version=4)
-    assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), \
-        "store the notebook without outputs"
-    os.environ["PECM_NOTEBOOK_FAST"] = "1"
-    try:
-        NotebookClient(nb, timeout=300, kernel_name="python3",
-                       resources={"metadata": {"path": str(NOTEBOOK.parent)}}).execute()
-    finally:
-        os.environ.pop("PECM_NOTEBOOK_FAST", None)
-    text = "\n".join(o.get("text", "") for c in nb.cells for o in c.get("outputs", ()))
+    text = run_notebook(NOTEBOOK, {"PECM_NOTEBOOK_FAST": "1"})
     assert "fast mode" in text and "observed order" in text and "Pareto" in text
