@@ -364,7 +364,9 @@ def _cmd_order(args):
     dxs = sorted(args.dx, reverse=True)
     out_dir = Path(args.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    kw = {"precision": args.precision, "params": _json_arg(args.params, "--params")}
+    from .cli import _load_options
+    kw = {"precision": args.precision, "params": _json_arg(args.params, "--params"),
+          "options": _load_options(args.options)}
     from .scene import load_scene
     from .smooth import get_smooth, is_smooth
     scene = get_smooth(args.scene) if is_smooth(args.scene) else load_scene(args.scene)
@@ -380,6 +382,7 @@ def _cmd_order(args):
     h0 = scene.h0_over_dx
     runs, fits = {}, {}
     summary = {"scene": name, "dx": dxs, "h0_over_dx": h0, "params": kw["params"] or {},
+               "options": kw["options"] or {},
                "precision": args.precision, "metric": args.metric, "runs": {}}
     stem = f"order_{name}" + (f"_{args.tag}" if args.tag else "")
     for m in methods:
@@ -440,6 +443,8 @@ def add_cli(sub):
                    help="h0/ΔX (default: the scene's, 1.5 as in Table III)")
     o.add_argument("--params", default=None, help="scheme parameters overriding Table III, "
                    "inline JSON or a JSON file (e.g. '{\"alpha\": 0, \"delta\": 0}')")
+    o.add_argument("--options", default=None, help="scheme options, inline JSON or a JSON file "
+                   "(e.g. '{\"kernel_h\": \"h_ij\"}')")
     o.add_argument("--metric", default="L1", choices=("L1", "L1_norm", "Linf", "Linf_norm"))
     o.add_argument("--out-dir", default="results", help="where the json and figure go")
     o.add_argument("--plot", default=None, help="figure path (default OUT_DIR/order_SCENE.png)")
