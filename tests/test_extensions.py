@@ -103,3 +103,17 @@ def test_calibration_scenes_carry_the_options():
     assert rows[0]["ok"] and rows[0]["loss"] < 1e-10
     spec = cal._with_options(cal.parse_scene("model2@0.004"), EXT)
     assert dict(spec.options) == EXT
+
+
+@pytest.mark.parametrize("cmd", [["run", "model2"], ["paper", "--models", "model2"],
+                                 ["order", "model2", "--methods", "pecm"],
+                                 ["calibrate", "model2", "--quiet"]])
+def test_cli_options_are_validated(cmd, tmp_path, capsys):
+    """--options on every command: bad JSON and unknown values are refused with a message (exit
+    code 2) before anything runs."""
+    from pecm_jax.cli import main
+    out = ["--out-dir", str(tmp_path)] if cmd[0] in ("paper", "order") else []
+    assert main(cmd + out + ["--options", "{not json"]) == 2
+    assert "not a JSON" in capsys.readouterr().err
+    assert main(cmd + out + ["--options", '{"kernel_h": "h_max"}']) == 2
+    assert "kernel_h" in capsys.readouterr().err
