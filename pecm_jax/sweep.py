@@ -17,13 +17,18 @@ running), and a ``lax.cond`` under ``vmap`` becomes a select, so branches skippe
 
 Several devices: with ``shard=True`` (default: when more than one device is visible) the batch axis
 is split over a one-axis :class:`jax.sharding.Mesh` of all devices with a
-:class:`jax.sharding.NamedSharding` (the inputs are ``jax.device_put`` with it and the jitted chunk
-runs where its data lives). Multi-host: call ``jax.distributed.initialize()`` first, after which
-``jax.devices()`` lists every host's devices and the mesh spans them; the host-local inputs would
-then have to be assembled with ``jax.make_array_from_process_local_data`` rather than
-``jax.device_put`` (not implemented or tested here: one host; the 4-device sharding is tested
-with ``--xla_force_host_platform_device_count=4``). The batch is padded with
-copies of its last member up to a multiple of the device count; the copies are dropped.
+:class:`jax.sharding.NamedSharding`; the jitted chunk runs where its data lives. The batch is
+padded with copies of its last member up to a multiple of the device count; the copies are
+dropped. Several hosts (processes): call :func:`init_distributed` (a thin wrapper of
+``jax.distributed.initialize`` that also selects the CPU collectives) in every process, then call
+:func:`sweep` with the same members in every process, as JAX's multi-controller model expects.
+``jax.devices()`` then lists every process's devices and the mesh spans them; each process
+builds only its own shards of the inputs (``jax.make_array_from_callback``), the driver's
+per-chunk decisions (overflow, done) read the whole batch through
+``multihost_utils.process_allgather`` so that every process takes the same branch, and every
+process gets every member's result. Tested on one machine with 4 host devices in one process
+and with 2 processes × 2 devices (``tests/test_sweep.py``); ``pecm-jax order --coordinator``
+runs the order sweep that way.
 
 Order of accuracy: :func:`observed_order` fits log(error) = q log(ΔX) + c by least squares per
 field and district and gives q with its standard error; :func:`plot_order` draws the log–log
@@ -49,7 +54,7 @@ from .integrate import OK, OVERFLOW, advance, init_carry
 from .metrics import FIELDS, errors
 from .run import Result, _Bar, estimate_steps, status_report
 
-__all__ = ["sweep", "SweepResult", "stack_setups", "resolution_setups", "member_errors",
+__all__ = ["sweep", "SweepResult", "init_distributed", "stack_setups", "resolution_setups", "member_errors",
            "observed_order", "plot_order", "order_table", "add_cli"]
 
 
@@ -139,7 +144,46 @@ def _mesh_sharding(n_dev):
 
 
 def _put(tree, sharding):
-    return jax.tree_util.tree_map(lambda a: jax.device_put(a, sharding), tree)
+    """``tree`` (host or device arrays with a leading batch axis) as global arrays split by
+    ``sharding``. Each process materialises only its addressable shards, so the same call serves
+    one process (every shard local) and several (``jax.distributed``)."""
+    def put(a):
+        a = np.asarray(a)
+        return jax.make_array_from_callback(a.shape, sharding, lambda idx: a[idx])
+    return jax.tree_util.tree_map(put, tree)
+
+
+def _fetch(tree):
+    """Host NumPy copies of (possibly multi-process) global arrays: the whole array in every
+    process (``process_allgather`` when a process does not hold all of it)."""
+    def get(a):
+        if getattr(a, "is_fully_addressable", True):
+            return np.asarray(a)
+        from jax.experimental import multihost_utils
+        return np.asarray(multihost_utils.process_allgather(a, tiled=True))
+    return jax.tree_util.tree_map(get, tree)
+
+
+def init_distributed(coordinator: str, num_processes: int, process_id: int, *,
+                     local_devices: int | None = None) -> None:
+    """Join a multi-process run (every process calls it, before any other JAX work).
+
+    ``coordinator``: ``host:port`` of process 0; ``local_devices``: CPU devices per process (sets
+    ``--xla_force_host_platform_device_count``; only before JAX's backend starts). On the CPU the
+    cross-process collectives (used to gather results) go through gloo."""
+    import os
+    if not (isinstance(num_processes, int) and num_processes >= 1):
+        raise ValueError(f"num_processes must be an integer >= 1, got {num_processes!r}")
+    if not (isinstance(process_id, int) and 0 <= process_id < num_processes):
+        raise ValueError(f"process_id must be in [0, {num_processes}), got {process_id!r}")
+    if ":" not in str(coordinator):
+        raise ValueError(f"coordinator must be 'host:port', got {coordinator!r}")
+    if local_devices is not None:
+        flag = f"--xla_force_host_platform_device_count={int(local_devices)}"
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + flag).strip()
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    jax.distributed.initialize(coordinator_address=str(coordinator),
+                               num_processes=num_processes, process_id=process_id)
 
 
 def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None = None,
@@ -162,9 +206,13 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
         raise ValueError("sweep: no members")
     if progress is None:
         progress = sys.stderr.isatty()
+    progress = progress and jax.process_index() == 0
     n_dev_avail = len(jax.devices())
     if shard is None:
         shard = n_dev_avail > 1
+    if not shard and jax.process_count() > 1:
+        raise ValueError("sweep: shard=False in a multi-process run (jax.distributed); every "
+                         "process must take part in the sharded batch")
     n_dev = n_dev_avail if shard else 1
     n_batch = -(-nm // n_dev) * n_dev
     members = setups + [setups[-1]] * (n_batch - nm)     # copies, dropped at the end
@@ -188,15 +236,14 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
             _COMPILED[key] = _BCHUNK.lower(carry, model, params, n_blocks, block).compile()
             compile_time += time.perf_counter() - tc
         new = _COMPILED[key](carry, model, params)
-        codes = np.asarray(new.status.code)
+        codes = _fetch(new.status.code)
         if np.any(codes == OVERFLOW) and realloc < max_reallocations:
             realloc += 1
             model = dataclasses.replace(model, k_half=2 * model.k_half)
             continue
         carry = new
         steps_run += n_blocks * block
-        t = np.asarray(carry.t)
-        steps = np.asarray(carry.step)
+        t, steps = _fetch((carry.t, carry.step))
         frac = float(np.min(np.where(codes == OK, t / t_end, 1.0)))
         bar.update(frac, int(steps.max()))
         done = (t >= t_end) | (codes != OK) | (steps >= limit)
@@ -205,7 +252,7 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
     bar.close()
     jax.block_until_ready(carry)
     wall = time.perf_counter() - wall0 - compile_time
-    host = jax.tree_util.tree_map(np.asarray, carry)
+    host = _fetch(carry)
     results = []
     for i, s in enumerate(setups):
         take = lambda a: a[i]
@@ -356,6 +403,11 @@ def plot_order(dxs, runs: dict, path=None, metric: str = "L1", district: str = "
 
 
 def _cmd_order(args):
+    if args.coordinator:
+        # before any JAX work: every process runs this same command with its own --process-id
+        init_distributed(args.coordinator, args.num_processes, args.process_id,
+                         local_devices=args.local_devices)
+    lead = jax.process_index() == 0       # only process 0 prints and writes
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     for m in methods:
         if m not in ("pecm", "rkpm"):
@@ -388,6 +440,8 @@ def _cmd_order(args):
     for m in methods:
         setups = resolution_setups(args.scene, m, dxs, **kw)
         res = sweep(setups, progress=not args.quiet, label=name)
+        if not lead:
+            continue
         errs = [member_errors(r) for r in res]
         runs[m.upper()] = errs
         fits[m] = observed_order(dxs, errs, args.metric)
@@ -409,7 +463,8 @@ def _cmd_order(args):
                    title=f"{name}: observed order, h0 = {h0:g} ΔX, {prm}, {args.precision}")
         import matplotlib.pyplot as plt
         plt.close("all")
-    print(f"wrote {js} and {fig_path}")
+    if lead:
+        print(f"wrote {js} and {fig_path}")
     return 0
 
 
@@ -450,4 +505,11 @@ def add_cli(sub):
     o.add_argument("--plot", default=None, help="figure path (default OUT_DIR/order_SCENE.png)")
     o.add_argument("--tag", default="", help="suffix of the output file names")
     o.add_argument("--quiet", action="store_true", help="no progress bar")
+    d = o.add_argument_group("several processes (jax.distributed): run the same command in "
+                             "every process, each with its own --process-id")
+    d.add_argument("--coordinator", default=None, help="host:port of process 0")
+    d.add_argument("--num-processes", type=int, default=1)
+    d.add_argument("--process-id", type=int, default=0)
+    d.add_argument("--local-devices", type=int, default=None,
+                   help="CPU devices per process (default: the platform's)")
     o.set_defaults(fn=_cmd_order)

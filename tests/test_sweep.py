@@ -107,6 +107,81 @@ def test_sharded_sweep_over_four_host_devices_matches_unsharded():
     assert rep["diff"] <= 1e-13
 
 
+_MULTIPROCESS_SCRIPT = textwrap.dedent("""
+    import json, sys, numpy as np
+    import pecm_jax
+    from pecm_jax.sweep import init_distributed, sweep, resolution_setups
+    pid, port, out = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+    init_distributed(f"127.0.0.1:{port}", 2, pid, local_devices=2)
+    import jax
+    from pecm_jax.scene import load_scene
+    sc = load_scene("model1").replace(t_end=5e-7)
+    # 3 members on 2 processes x 2 devices; capacity too small on purpose (must reallocate)
+    setups = resolution_setups(sc, "pecm", [4e-3, 3e-3, 2e-3], k_half=2)
+    a = sweep(setups, progress=False)
+    rep = {"pid": pid, "processes": jax.process_count(), "devices": len(jax.devices()),
+           "local": jax.local_device_count(), "n_devices": a.n_devices, "ok": a.ok,
+           "realloc": a.reallocations, "steps": [r.steps for r in a],
+           "fields": [{k: np.asarray(getattr(r.clouds, k)).tolist()
+                       for k in ("x", "v", "rho", "e", "h")} for r in a]}
+    open(out, "w").write(json.dumps(rep))
+""")
+
+
+def _free_port():
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_multiprocess_sweep_through_jax_distributed_matches_one_process(tmp_path):
+    """Two processes of two CPU devices each (jax.distributed, gloo): every process gets every
+    member's result, equal to the unsharded sweep in this process."""
+    port = _free_port()
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    env.pop("XLA_FLAGS", None)
+    outs = [tmp_path / f"p{i}.json" for i in range(2)]
+    procs = [subprocess.Popen([sys.executable, "-c", _MULTIPROCESS_SCRIPT, str(i), str(port),
+                               str(outs[i])], env=env, cwd=ROOT, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for i in range(2)]
+    errs = []
+    for p in procs:
+        try:
+            _, err = p.communicate(timeout=300)
+        except subprocess.TimeoutExpired:
+            for q in procs:
+                q.kill()
+            raise
+        errs.append(err)
+    assert all(p.returncode == 0 for p in procs), "\n".join(e[-2000:] for e in errs)
+    reps = [json.loads(o.read_text()) for o in outs]
+    sc = load_scene("model1").replace(t_end=5e-7)
+    ref = sweep(resolution_setups(sc, "pecm", [4e-3, 3e-3, 2e-3], k_half=2), shard=False,
+                progress=False)
+    for rep in reps:
+        assert rep["processes"] == 2 and rep["devices"] == 4 and rep["local"] == 2
+        assert rep["n_devices"] == 4 and rep["ok"] and rep["realloc"] >= 1
+        assert rep["steps"] == [r.steps for r in ref]
+        for got, r in zip(rep["fields"], ref):
+            for k in FIELDS:
+                want = np.asarray(getattr(r.clouds, k))
+                np.testing.assert_allclose(np.asarray(got[k]), want, rtol=0,
+                                           atol=1e-13 * np.abs(want).max(), err_msg=k)
+
+
+def test_order_cli_refuses_bad_distributed_arguments_before_starting(capsys):
+    from pecm_jax.cli import main
+    base = ["order", "sod", "--dx", "2e-2", "1e-2", "--methods", "pecm", "--quiet"]
+    assert main(base + ["--coordinator", "nohost", "--num-processes", "2"]) == 2
+    assert "host:port" in capsys.readouterr().err
+    assert main(base + ["--coordinator", "127.0.0.1:1", "--num-processes", "2",
+                        "--process-id", "2"]) == 2
+    assert "process_id" in capsys.readouterr().err
+    assert main(base + ["--coordinator", "127.0.0.1:1", "--num-processes", "0"]) == 2
+    assert "num_processes" in capsys.readouterr().err
+
+
 # ----- the smooth scene ---------------------------------------------------------------------------
 
 def test_simple_wave_exact_solution_is_a_simple_wave():
