@@ -87,7 +87,22 @@ class Options:
       (symmetric: ∇_iW_ij = −∇_jW_ji; a cloud with a small h still sees a neighbour with a large
       one, which matters where the spacing jumps, e.g. at Sod's contact).
     - ``gradient``: how ∇W^X is formed: ``'frozen'`` differentiates the corrected kernel with its
-      correction coefficients held fixed (for n_c = 0: C_i ∇W_ij; keeps Model 2 exact).
+      correction coefficients held fixed (for n_c = 0: C_i ∇W_ij; keeps Model 2 exact);
+      ``'renormalised'`` divides that gradient by κ_i = −Σ_j ω_j r_ij ∇_iW^X_ij (ω_j the weight of
+      its correction: b_j for W^R, m_j for W^P), so that the gradient of a linear field is exact
+      on any cloud arrangement (:func:`gradient_renormalisation`; an extension, not in the paper).
+    - ``pressure``: the pressure in the PECM momentum equation (24): ``'p_j'`` as printed, or
+      ``'difference'``, p_j − p_i (an extension: the same wherever Σ_j b_j ∇_iW^P_ij = 0, e.g.
+      on a uniform lattice; on a distorted one it keeps a large background pressure out of the
+      force). With ``gradient='renormalised'`` it makes smooth flow second order at the paper's
+      h0 = 1.5 ΔX (docs/order.md). RKPM's symmetric form (14) is unaffected.
+    - ``reconstruct``: the pair differences that drive the artificial terms — v_ij in μ_ij and
+      the compression gates of Π (11, 19, 20) and H (12, 21), e_i − e_j in H, p_i − p_j in Φ
+      (22) — are ``'off'``: the raw differences (as printed), or ``'van_leer'``: differences of
+      the values reconstructed linearly to the pair's midpoint with van Leer-limited cloud
+      gradients (:func:`limited_difference`; an extension). In smooth flow they are O(h³), so
+      the artificial terms no longer make the scheme first order; across a jump the limiter
+      gives the raw difference back. The physical terms (v_ij in 23–25) are unchanged.
     """
 
     method: str = "pecm"
@@ -100,12 +115,15 @@ class Options:
     heat_pairs: str = "all"
     gradient: str = "frozen"
     kernel_h: str = "h_i"
+    pressure: str = "p_j"
+    reconstruct: str = "off"
 
     def __post_init__(self):
         choices = dict(method=("pecm", "rkpm"), n_c=(0, 1), heat_density=("harmonic", "mean"),
                        pi2_density=("harmonic", "mean"), mu_h=("h_ij", "h_j"),
-                       heat_pairs=("all", "same_material"), gradient=("frozen",),
-                       kernel_h=("h_i", "h_ij"))
+                       heat_pairs=("all", "same_material"), gradient=("frozen", "renormalised"),
+                       kernel_h=("h_i", "h_ij"), pressure=("p_j", "difference"),
+                       reconstruct=("off", "van_leer"))
         for k, allowed in choices.items():
             if getattr(self, k) not in allowed:
                 raise ValueError(f"option {k} must be one of {allowed}, got {getattr(self, k)!r}")
@@ -222,6 +240,26 @@ def corrected_gradient(a0, a1, geo: PairGeometry, n_c: int):
     return (a0 + a1 * geo.r) * geo.dw + a1 * geo.w
 
 
+def renormalisation_moments(weight_j, geo: PairGeometry, n_c: int):
+    """Per-offset terms of Σ_j ω_j r_ij ∂W_ij (and, for n_c = 1, Σ_j ω_j r_ij² ∂W_ij)."""
+    s1 = weight_j * geo.r * geo.dw
+    return (s1,) if n_c == 0 else (s1, s1 * geo.r)
+
+
+def gradient_renormalisation(coef, mom, srm, n_c: int):
+    """The correction coefficients (a0, a1) divided by κ_i = −Σ_j ω_j r_ij ∇_iW^X_ij, which makes
+    −Σ_j ω_j r_ij ∇_iW^X_ij = 1: the corrected gradient of f = x is then exact whatever the
+    lattice (with the frozen gradient it is 0.984 on a uniform lattice at h0 = 1.5 ΔX, see
+    docs/order.md). ``mom``: the moments of :func:`moments`; ``srm``: those of
+    :func:`renormalisation_moments`. Where κ_i ≤ 0.1 (a cloud with almost no neighbours on one
+    side) the gradient is left as it is (double-where: no division by a small κ)."""
+    a0, a1 = coef
+    kappa = -a0 * srm[0] if n_c == 0 else -(a0 * srm[0] + a1 * (srm[1] + mom[1]))
+    ok = kappa > 0.1
+    inv = jnp.where(ok, 1.0 / jnp.where(ok, kappa, 1.0), 1.0)
+    return a0 * inv, a1 * inv
+
+
 def rkpm_kernel_gradient(coef_b, geo: PairGeometry, n_c: int):
     """∇_i W^RKPM_ij (eqs. 8–10), coefficients from the consistency Σ_j b_j C_ij W_ij r_ij^k = δ_k0."""
     return corrected_gradient(*coef_b, geo, n_c)
@@ -285,6 +323,23 @@ def heat_flux_pecm(zeta_ij, rho_star, e_ij, r, h_ij, eta, gate):
 def velocity_factor(p_ij, r, h_ij, c_ij, rho_ij, delta, theta, mask):
     """Φ^PECM_ij (eq. 22) = δ h_ij (p_i − p_j) r_ij / (r_ij² + θ h_ij²) / c_ij / ρ_ij."""
     return _safe_div(delta * h_ij * p_ij * r, (r**2 + theta * h_ij**2) * c_ij * rho_ij, mask)
+
+
+def limited_difference(f_ij, g_i, g_j, r):
+    """f_i − f_j of the values reconstructed to the pair's midpoint, f_i − ½ φ g_i r_ij and
+    f_j + ½ φ g_j r_ij, with van Leer's limiter φ = 4 a_i a_j / (a_i + a_j)² (a = g r_ij, the
+    jumps the two gradients predict over the pair; φ = 1 where they agree, → 0 where they differ
+    in size, 0 where they differ in sign), clipped to lie between 0 and the raw jump. Used with
+    ``Options(reconstruct='van_leer')``."""
+    a_i, a_j = g_i * r, g_j * r
+    prod = a_i * a_j
+    ok = prod > 0.0
+    phi = jnp.where(ok, 4.0 * prod / jnp.where(ok, (a_i + a_j) ** 2, 1.0), 0.0)
+    rec = f_ij - 0.5 * phi * (a_i + a_j)
+    # the midpoint values stay between f_i and f_j: the reconstructed jump keeps the raw jump's
+    # sign and is no larger (no anti-diffusion where a jump is spread over several clouds)
+    return jnp.where(rec * f_ij > 0.0, jnp.sign(f_ij) * jnp.minimum(jnp.abs(rec), jnp.abs(f_ij)),
+                     0.0)
 
 
 def divergence_term(b_j, v_ij, grad_r):
@@ -365,19 +420,32 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
     def pass_moments(o):
         g = geo_of(o)
         b_j = jnp.where(g.mask, fr.col("b", o), 0.0)
+        m_j = jnp.where(g.mask, fr.col("m", o), 0.0)
         out = moments(b_j, g, opts.n_c)
         if pecm:
-            out = out + moments(jnp.where(g.mask, fr.col("m", o), 0.0), g, opts.n_c)
+            out = out + moments(m_j, g, opts.n_c)
+        if renorm:
+            out = out + renormalisation_moments(b_j, g, opts.n_c)
+            if pecm:
+                out = out + renormalisation_moments(m_j, g, opts.n_c)
         if opts.n_c == 0:
             # C_i is constant over i's pairs, so Σ_j b_j v_ij C_i ∇W_ij = C_i Σ_j b_j v_ij ∇W_ij:
             # the divergence needs no pass of its own.
             out = out + (b_j * jnp.where(g.mask, v - fr.col("v", o), 0.0) * g.dw,)
         return out
 
+    renorm = opts.gradient == "renormalised"
     mom = pair_sum(pass_moments, offs, unrolled)
     nm = 1 if opts.n_c == 0 else 3
+    nw = 2 if pecm else 1                 # correction weights: b (and m for PECM)
     coef_b = correction_coefficients(mom[:nm], opts.n_c)
     coef_m = correction_coefficients(mom[nm:2 * nm], opts.n_c) if pecm else None
+    if renorm:
+        ns = opts.n_c + 1
+        srm = mom[nw * nm: nw * nm + ns], mom[nw * nm + ns: nw * nm + 2 * ns]
+        coef_b = gradient_renormalisation(coef_b, mom[:nm], srm[0], opts.n_c)
+        if pecm:
+            coef_m = gradient_renormalisation(coef_m, mom[nm:2 * nm], srm[1], opts.n_c)
 
     def common(o):
         g = geo_of(o)
@@ -390,12 +458,26 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
         _, _, b_j, v_ij, grad_r = common(o)
         return divergence_term(b_j, v_ij, grad_r)
 
+    recon = opts.reconstruct != "off"
+    if recon:
+        def pass_grads(o):
+            """Cloud gradients of v, e, p: −Σ_j b_j (f_i − f_j) ∇_iW^R_ij."""
+            _, M, b_j, v_ij, grad_r = common(o)
+            d = lambda k: jnp.where(M, per_cloud[k] - fr.col(k, o), 0.0)
+            return tuple(divergence_term(b_j, f, grad_r) for f in (v_ij, d("e"), d("p")))
+
+        grads = pair_sum(pass_grads, offs_pairs, unrolled)
     if opts.n_c == 0:
         div_v = -coef_b[0] * mom[-1]
+    elif recon:
+        div_v = grads[0]
     else:
         div_v = pair_sum(pass_div, offs_pairs, unrolled)
     z = zeta(h, c, div_v, params.g1, params.g2)
-    fr = _Frame(n=n, kh=kh, mask=pairs.mask, cols={**fr.cols, "z": padded(z, kh)})
+    extra = {"z": padded(z, kh)}
+    if recon:
+        extra.update({f"g{k}": padded(g, kh) for k, g in zip("vep", grads)})
+    fr = _Frame(n=n, kh=kh, mask=pairs.mask, cols={**fr.cols, **extra})
 
     everywhere = jnp.ones((n,), bool)
 
@@ -406,6 +488,13 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
         them for −o measured slower on the CPU: 3.5 against 2.5 ms per evaluation at N = 10⁴.)"""
         r = x - fr.col("x", o)
         v_ij = v - fr.col("v", o)
+        e_ij = e - fr.col("e", o)
+        p_ij = p - fr.col("p", o)
+        if recon:
+            rec = lambda k, f_ij, g: limited_difference(f_ij, g, fr.col(k, o), r)
+            v_ij = rec("gv", v_ij, grads[0])
+            e_ij = rec("ge", e_ij, grads[1])
+            p_ij = rec("gp", p_ij, grads[2])
         h_j, rho_j, c_j = fr.col("h", o), fr.col("rho", o), fr.col("c", o)
         h_ij = 0.5 * (h + h_j)
         c_ij = 0.5 * (c + c_j)
@@ -416,7 +505,6 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
         if opts.heat_pairs == "same_material":
             gate_h = gate_h & (cs.material == fr.col("mat", o))
         zeta_ij = 0.5 * (z + fr.col("z", o))
-        e_ij = e - fr.col("e", o)
         if not pecm:
             pi = pi_sph(mu, c_ij, rho_ij, params.alpha, params.beta, gate_pi)
             hf = heat_flux_sph(zeta_ij, e_ij, r, rho_ij, h_ij, params.eta, gate_h)
@@ -427,7 +515,7 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
                         params.alpha, params.beta, gate_pi)
         hf = heat_flux_pecm(zeta_ij, rho_hat if opts.heat_density == "harmonic" else rho_ij,
                             e_ij, r, h_ij, params.eta, gate_h)
-        phi = velocity_factor(p - fr.col("p", o), r, h_ij, c_ij, rho_ij, params.delta,
+        phi = velocity_factor(p_ij, r, h_ij, c_ij, rho_ij, params.delta,
                               params.theta, everywhere)
         return pi1, pi2, hf, phi
 
@@ -442,7 +530,7 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
             return rkpm_rate_terms(m_j, pp, v_ij, pi, hf, grad_r)
         pi1, pi2, hf, phi = factors(o)
         grad_p = pecm_kernel_gradient(coef_m, g, opts.n_c)
-        p_j = jnp.where(M, fr.col("p", o), 0.0)
+        p_j = jnp.where(M, fr.col("p", o) - (p if opts.pressure == "difference" else 0.0), 0.0)
         return pecm_rate_terms(b_j, p, p_j, v_ij, phi, pi1, pi2, hf, grad_r, grad_p)
 
     drho, dv, de = pair_sum(pass_rates, offs_pairs, unrolled)

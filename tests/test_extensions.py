@@ -117,3 +117,80 @@ def test_cli_options_are_validated(cmd, tmp_path, capsys):
     assert "not a JSON" in capsys.readouterr().err
     assert main(cmd + out + ["--options", '{"kernel_h": "h_max"}']) == 2
     assert "kernel_h" in capsys.readouterr().err
+
+
+# ----- smooth-flow extensions: renormalised gradient, pressure difference, limited reconstruction
+
+SMOOTH = {"gradient": "renormalised", "pressure": "difference", "reconstruct": "van_leer"}
+
+
+@pytest.mark.parametrize("method", ["pecm", "rkpm"])
+@pytest.mark.parametrize("n_c", [0, 1])
+def test_renormalised_gradient_makes_the_continuity_equation_exact_for_linear_flow(method, n_c):
+    """v = x on a jittered lattice of one uniform state: dρ/dt = −ρ ∂v/∂x = −ρ exactly with the
+    renormalised gradient; the frozen gradient is off by the lattice error."""
+    import dataclasses
+    from pecm_jax.materials import Material
+    d = pj.District.make(Material(gamma=1.4), 1.0, 0.0, p=1.0)
+    sc = pj.Scene(name="uniform", left=d, right=d, t_end=0.1, dx=0.01, domain=(-0.3, 0.3),
+                  n_c=n_c)
+    rng = np.random.default_rng(3)
+    worst = {}
+    for grad in ("frozen", "renormalised"):
+        s = pj.build(sc, method, options={"gradient": grad})
+        c = s.clouds
+        x = np.asarray(c.x) + np.where(np.asarray(c.real), rng.uniform(-2e-3, 2e-3, c.n), 0.0)
+        rng = np.random.default_rng(3)            # the same jitter for both gradients
+        c = dataclasses.replace(c, x=jnp.asarray(x), v=jnp.asarray(x))
+        r = pj.rates(c, pj.find_pairs(c.x, c.h, c.active, s.model.k_half), s.model.mats,
+                     s.params, s.model.opts)
+        inner = np.asarray(c.real) & (np.abs(x) < 0.15)
+        rel = np.asarray(r.rho)[inner] / np.asarray(c.rho)[inner] + 1.0
+        worst[grad] = np.max(np.abs(rel))
+    assert worst["renormalised"] <= 1e-12
+    assert worst["frozen"] >= 1e-3
+
+
+@pytest.mark.parametrize("opts", [{"gradient": "renormalised"}, {"pressure": "difference"},
+                                  {"reconstruct": "van_leer"}, SMOOTH])
+def test_model2_stays_exact_with_the_smooth_flow_extensions(paper_scenes, opts):
+    s = pj.build(paper_scenes["model2"], "pecm", dx=4e-3, options=opts)
+    r = pj.run(s, progress=False)
+    f = r.fields()
+    assert r.ok
+    assert np.max(np.abs(f["v"] / 2000.0 - 1)) <= 1e-12
+    assert np.max(np.abs(f["p"] / 2e10 - 1)) <= 1e-12
+
+
+def test_smooth_flow_extensions_give_second_order_with_table_iii_numerics():
+    """The weak simple wave at the paper's h0 = 1.5 ΔX with every artificial term on (Table
+    III): second order with the three extensions (measured 1.90, 1.93), none without them."""
+    from pecm_jax.smooth import SimpleWave
+    sw = SimpleWave(amplitude=1e-4, t_end=0.05, h0_over_dx=1.5)
+
+    def l1(dx, options):
+        r = pj.run(sw.build("pecm", dx=dx, options=options), progress=False)
+        f = r.fields()
+        ex = sw.sample(f["x"], r.t)
+        assert r.ok
+        return float(np.sum(np.abs(f["v"] - ex["v"]) * f["m"] / f["rho"]))
+
+    errs = [l1(dx, SMOOTH) for dx in (4e-3, 2e-3, 1e-3)]
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders >= 1.8), orders
+    assert l1(1e-3, None) >= 10 * errs[-1]
+
+
+def test_limited_reconstruction_sharpens_model1(paper_scenes):
+    """reconstruct='van_leer' leaves shocks to the limiter: Model 1's errors fall in every field."""
+    from pecm_jax.metrics import errors_against
+    sc = paper_scenes["model1"]
+    out = {}
+    for opts in (None, {"reconstruct": "van_leer"}):
+        r = pj.run(pj.build(sc, "pecm", dx=2e-3, options=opts), progress=False)
+        f = r.fields()
+        assert r.ok
+        out[bool(opts)] = errors_against(sc.exact(), r.t, f["x"], f["rho"], f["v"], f["p"], f["e"],
+                                         f["m"] / f["rho"], f["district"], f["active"])
+    for fld in ("rho", "v", "p", "e"):
+        assert float(out[True][fld]["all"]["L1"]) < float(out[False][fld]["all"]["L1"]), fld
