@@ -16,6 +16,7 @@ hold edge values (safe: finite, positive densities).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import equinox as eqx
@@ -23,7 +24,8 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Int
 
-__all__ = ["Pairs", "find_pairs", "capacity_for", "sort_order", "padded", "column"]
+__all__ = ["Pairs", "find_pairs", "capacity_for", "sort_order", "padded", "column", "materialise",
+           "cotangent_barrier"]
 
 
 def padded(a, k: int):
@@ -36,8 +38,54 @@ def column(a_padded, k: int, o, n: int):
     int ``o`` this is a static contiguous slice, which XLA fuses into its consumers (unlike a
     gather or a stacked copy); a traced ``o`` (the vmapped path) gives a dynamic slice."""
     if isinstance(o, int):
+        if jnp.issubdtype(a_padded.dtype, jnp.inexact):
+            return _static_column(a_padded, k, o, n)
         return a_padded[k + o: k + o + n]
     return jax.lax.dynamic_slice_in_dim(a_padded, k + o, n)
+
+
+def materialise(t, a):
+    """``t``, computed into a buffer of its own; linear in ``t`` (so it transposes to itself),
+    with its predicate taken from the primal ``a``. XLA does not fuse across a conditional, so
+    the producer of ``t`` is not copied into (and recomputed by) each of its consumers; an
+    ``optimization_barrier`` does not do this on the CPU (it is expanded before fusion). The
+    predicate is false only where a[0] is NaN, and that branch keeps the NaN."""
+    return jax.lax.cond(a[0] == a[0], lambda u: u, lambda u: u * jnp.nan, t)
+
+
+@jax.custom_jvp
+def cotangent_barrier(a):
+    """The identity; its tangent, and in reverse mode its cotangent, is :func:`materialise`-d.
+
+    Reverse mode through the pair passes (measured on Model 1, N = 2000, 200 steps, unrolled
+    columns): a per-cloud array read by every offset of a pass gets its cotangent as a sum over
+    the offsets, and a partner column's cotangent is shifted back and summed the same way;
+    XLA's CPU fusion copied those sums, with everything that produces them, into each consumer
+    (single fusions of ~400 operations, run once per consumer): 9.2 s for value_and_grad. With
+    the cotangents materialised: 2.4 s (and 1.80 against 1.89 s on the vmapped path that
+    calibration uses). A ``custom_jvp`` (not ``custom_vjp``) so that forward mode works too;
+    forward runs are unaffected."""
+    return a
+
+
+@cotangent_barrier.defjvp
+def _cotangent_barrier_jvp(primals, tangents):
+    (a,), (t,) = primals, tangents
+    return a, materialise(t, a)
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(1, 2, 3))
+def _static_column(a_padded, k, o, n):
+    """``a_padded[k + o : k + o + n]`` (a static shift) whose tangent is :func:`materialise`-d
+    after the shift, so that in reverse mode the cotangent is materialised before it is shifted
+    back (see :func:`cotangent_barrier`)."""
+    return a_padded[k + o: k + o + n]
+
+
+@_static_column.defjvp
+def _static_column_jvp(k, o, n, primals, tangents):
+    (a,), (t,) = primals, tangents
+    return _static_column(a, k, o, n), materialise(t[k + o: k + o + n], a)
 
 
 def sort_order(x, active):

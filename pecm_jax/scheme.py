@@ -21,7 +21,7 @@ from jaxtyping import Array, Float
 
 from .kernels import get_kernel
 from .materials import pressure, sound_speed
-from .neighbours import Pairs, column, padded
+from .neighbours import Pairs, column, cotangent_barrier, padded
 from .state import Clouds, MaterialTable
 
 __all__ = ["Params", "Options", "PairGeometry", "pair_geometry", "rates", "TABLE_III"]
@@ -402,8 +402,9 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
     cs = Clouds(*pairs.to_sorted(*(getattr(clouds, k) for k in
                   ("x", "v", "rho", "e", "h", "m", "material", "district", "ghost", "active"))))
     p, c = eos(cs, mats)
-    x, rho, v, e, h = cs.x, cs.rho, cs.v, cs.e, cs.h
-    b = cs.m / rho
+    cb = cotangent_barrier
+    x, rho, v, e, h, p, c = (cb(a) for a in (cs.x, cs.rho, cs.v, cs.e, cs.h, p, c))
+    b = cb(cs.m / rho)
     pecm = opts.method == "pecm"
     per_cloud = dict(x=x, rho=rho, v=v, e=e, h=h, c=c, b=b, m=cs.m, p=p)
     if opts.method == "rkpm":
@@ -438,6 +439,7 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
     mom = pair_sum(pass_moments, offs, unrolled)
     nm = 1 if opts.n_c == 0 else 3
     nw = 2 if pecm else 1                 # correction weights: b (and m for PECM)
+    mom = tuple(cb(a) for a in mom)
     coef_b = correction_coefficients(mom[:nm], opts.n_c)
     coef_m = correction_coefficients(mom[nm:2 * nm], opts.n_c) if pecm else None
     if renorm:
@@ -473,7 +475,12 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
         div_v = grads[0]
     else:
         div_v = pair_sum(pass_div, offs_pairs, unrolled)
-    z = zeta(h, c, div_v, params.g1, params.g2)
+    coef_b = tuple(cb(a) for a in coef_b)
+    if pecm:
+        coef_m = tuple(cb(a) for a in coef_m)
+    if recon:
+        grads = tuple(cb(a) for a in grads)
+    z = cb(zeta(h, c, div_v, params.g1, params.g2))
     extra = {"z": padded(z, kh)}
     if recon:
         extra.update({f"g{k}": padded(g, kh) for k, g in zip("vep", grads)})
