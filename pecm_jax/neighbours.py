@@ -62,9 +62,10 @@ def cotangent_barrier(a):
     the offsets, and a partner column's cotangent is shifted back and summed the same way;
     XLA's CPU fusion copied those sums, with everything that produces them, into each consumer
     (single fusions of ~400 operations, run once per consumer): 9.2 s for value_and_grad. With
-    the cotangents materialised: 2.4 s (and 1.80 against 1.89 s on the vmapped path that
-    calibration uses). A ``custom_jvp`` (not ``custom_vjp``) so that forward mode works too;
-    forward runs are unaffected."""
+    the cotangents materialised: 2.3 s (N = 200, 1000 steps: 3.5 → 2.2 s). The rates use it on
+    the unrolled path only: on the vmapped path that calibration traces, its conditionals cost
+    more than they save (N = 256: 1.58 → 2.16 s; N = 2048: 9.5 → 9.1 s). A ``custom_jvp`` (not
+    ``custom_vjp``) so that forward mode works too; forward runs are unaffected."""
     return a
 
 

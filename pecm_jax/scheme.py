@@ -402,7 +402,9 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
     cs = Clouds(*pairs.to_sorted(*(getattr(clouds, k) for k in
                   ("x", "v", "rho", "e", "h", "m", "material", "district", "ghost", "active"))))
     p, c = eos(cs, mats)
-    cb = cotangent_barrier
+    # reverse mode through unrolled columns: materialise the cotangents (see cotangent_barrier;
+    # on the vmapped path its conditionals cost more than they save: +36 % at N = 256)
+    cb = cotangent_barrier if unrolled else (lambda a: a)
     x, rho, v, e, h, p, c = (cb(a) for a in (cs.x, cs.rho, cs.v, cs.e, cs.h, p, c))
     b = cb(cs.m / rho)
     pecm = opts.method == "pecm"

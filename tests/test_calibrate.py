@@ -56,6 +56,24 @@ def test_reverse_mode_matches_central_differences_and_forward_mode(small):
         assert abs(fds[0] - g) <= 1e-4 * abs(g), (name, g, fds[0])
 
 
+def test_unrolled_columns_give_the_same_gradient_in_both_modes(small):
+    """Traced as ``run`` traces it (unrolled pair columns, whose cotangents are materialised by
+    the custom_jvp rules of :func:`pecm_jax.neighbours.cotangent_barrier` and the static column),
+    reverse and forward mode agree with each other and with the vmapped path calibration uses."""
+    prep = small
+    lp = C.log_params(prep.setup.params)
+    f = lambda q: C.make_loss(prep)(q)[0]
+    g_unr = jax.jit(jax.grad(f))(lp)
+    with C.vmapped_pair_loops():
+        g_vm = jax.jit(jax.grad(f)).lower(lp).compile()(lp)
+    tangent = {k: jnp.asarray(1.0 if k == "beta" else 0.0) for k in lp}
+    t_unr = float(jax.jit(lambda l: jax.jvp(f, (l,), (tangent,))[1])(lp))
+    assert abs(t_unr - float(g_unr["beta"])) <= 1e-10 * abs(float(g_unr["beta"]))
+    for k in lp:
+        a, b = float(g_unr[k]), float(g_vm[k])
+        assert math.isfinite(a) and abs(a - b) <= 1e-9 * abs(b), (k, a, b)
+
+
 def test_loss_is_the_smoothed_normalised_l1_error(small):
     """The loss equals the mean normalised L1 error of the metrics to within the smoothing."""
     from pecm_jax.metrics import errors_against
