@@ -8,7 +8,7 @@ temporary buffer size for the compiled program (``memory_analysis``) and the pro
 (which includes the ~0.3–0.5 GB of the Python/JAX runtime and the compiler).
 
     python benchmarks/grad_cost.py [--sizes 200 2000] [--steps 1000 10000] [--repeats 2]
-                                   [--block 50]
+                                   [--block 50] [--unrolled]
 
 The scene is paper Model 1 laid out over a fixed 0.1 m domain so that N is set exactly, with
 t_end far away so that every step is a real step (waves reach the boundary ghosts in the long
@@ -58,7 +58,7 @@ def _case(n, steps, mode, repeats, block):
     if mode in ("vg", "fwd_cal"):   # traced as calibration traces it (see module docstring)
         s.model = dataclasses.replace(s.model, unroll_stages=True)
     lp = C.log_params(s.params)
-    if mode == "vg":
+    if mode in ("vg", "vg_run"):
         fn = jax.jit(jax.value_and_grad(loss))
     else:
         fn = jax.jit(loss)
@@ -81,8 +81,9 @@ def _case(n, steps, mode, repeats, block):
         out = comp(lp)
         jax.block_until_ready(out)
         best = min(best, time.perf_counter() - t0)
-    val = out[0] if mode == "vg" else out
-    finite = bool(jnp.isfinite(val)) and (mode != "vg" or all(
+    vg = mode in ("vg", "vg_run")
+    val = out[0] if vg else out
+    finite = bool(jnp.isfinite(val)) and (not vg or all(
         bool(jnp.isfinite(g)) for g in out[1].values()))
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB on Linux
     return {"n": n, "n_all": s.clouds.n, "steps": steps, "mode": mode, "compile": t_compile,
@@ -104,6 +105,10 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, nargs="+", default=[1000, 10000])
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--block", type=int, default=50, help="steps per checkpointed block")
+    ap.add_argument("--unrolled", action="store_true",
+                    help="also time value_and_grad traced as `run` traces it (unrolled pair "
+                         "columns, the two stages through a loop), what a user's own jax.grad "
+                         "of pecm_jax.simulate gets")
     ap.add_argument("--_child", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args._child:
@@ -113,20 +118,25 @@ def main(argv=None):
     import jax
     print(f"# gradient cost: jax {jax.__version__}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores (shared), block {args.block}, best of {args.repeats}")
+    extra_h = " value_and_grad as `run` traces it s (ratio) |" if args.unrolled else ""
     print("| N real (array) | steps | fwd s (run) | fwd s (as traced for grad) | value_and_grad s | ratio | "
-          "compile fwd / vg s | XLA temp fwd / vg MB | peak RSS fwd / vg MB | finite |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+          "compile fwd / vg s | XLA temp fwd / vg MB | peak RSS fwd / vg MB | finite |" + extra_h)
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|" + ("---:|" if args.unrolled else ""))
     for n in args.sizes:
         for steps in args.steps:
             f = _run_sub(n, steps, "fwd", args.repeats, args.block)
             fv = _run_sub(n, steps, "fwd_cal", args.repeats, args.block)
             g = _run_sub(n, steps, "vg", args.repeats, args.block)
             ratio = g["time"] / min(f["time"], fv["time"])
+            extra = ""
+            if args.unrolled:
+                u = _run_sub(n, steps, "vg_run", args.repeats, args.block)
+                extra = f" {u['time']:.2f} ({u['time'] / min(f['time'], fv['time']):.1f}) |"
             mb = lambda b: f"{b / 2**20:.0f}" if b >= 0 else "?"
             print(f"| {n} ({f['n_all']}) | {steps} | {f['time']:.2f} | {fv['time']:.2f} | "
                   f"{g['time']:.2f} | {ratio:.2f} | {f['compile']:.0f} / {g['compile']:.0f} | "
                   f"{mb(f['temp_bytes'])} / {mb(g['temp_bytes'])} | {mb(f['maxrss'])} / "
-                  f"{mb(g['maxrss'])} | {f['finite'] and g['finite']} |", flush=True)
+                  f"{mb(g['maxrss'])} | {f['finite'] and g['finite']} |" + extra, flush=True)
 
 
 if __name__ == "__main__":

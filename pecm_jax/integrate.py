@@ -47,8 +47,9 @@ class Model(eqx.Module):
     ``mats`` and ``t_end`` are arrays (``t_end`` may differ per batch member); ``opts``,
     ``k_half`` (neighbour capacity) and ``check`` (runtime diagnostics) are static.
     ``unroll_stages`` (static) traces the two stages of a step one after the other instead of
-    through a two-trip loop: the same values and a larger program, but reverse mode measured
-    ~5× faster per step (no loop-carried residuals; calibration uses it).
+    through a two-trip loop: the same values and a larger program, and reverse mode is faster
+    (Model 1, N = 2000, 200 steps, vmapped pair loops: 1.8 s against 2.2 s with the loop, whose
+    trips are checkpointed; calibration uses it, see docs/performance.md).
     """
 
     mats: MaterialTable
@@ -175,7 +176,10 @@ def step(carry: Carry, model: Model, params: Params) -> Carry:
     if model.unroll_stages:
         new, overflow, first_over = stage(1, stage(0, init))
     else:
-        new, overflow, first_over = jax.lax.fori_loop(0, 2, stage, init)
+        # each trip checkpointed: reverse mode then stacks one state per trip, not every
+        # intermediate of the rates (value_and_grad of 200 steps, Model 1 at N = 2000, traced as
+        # here: 8.6 -> 3.1 s, compile 48 -> 24 s; forward runs unaffected)
+        new, overflow, first_over = jax.lax.fori_loop(0, 2, jax.checkpoint(stage), init)
 
     dt0 = jnp.where(carry.step == 0, dt_cfl, carry.dt0)
     code, cloud, qty, val = _diagnose(new, model.mats, dt_cfl, dt0, overflow, first_over,
