@@ -227,7 +227,11 @@ def advance(carry: Carry, model: Model, params: Params, n_blocks: int, block: in
 def simulate(clouds: Clouds, model: Model, params: Params, n_steps: int, block: int = 50) -> Carry:
     """A whole run as one pure, jittable, differentiable function: at most ``n_steps`` steps
     (rounded up to whole blocks); steps after t_end are frozen no-ops. Check
-    ``carry.t == model.t_end`` and ``carry.status.code == 0`` on the result."""
+    ``carry.t == model.t_end`` and ``carry.status.code == 0`` on the result.
+
+    For reverse mode, trace it as :mod:`pecm_jax.calibrate` does — ``model`` with
+    ``unroll_stages=True`` and the tracing inside :func:`pecm_jax.calibrate.vmapped_pair_loops`
+    — which measured 1.4–1.6× faster than tracing it as is (docs/performance.md)."""
     n_blocks = max(1, -(-int(n_steps) // int(block)))
     carry, _ = advance(init_carry(clouds), model, params, n_blocks, block)
     return carry
