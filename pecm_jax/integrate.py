@@ -20,6 +20,7 @@ into an exception or a returned report.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import equinox as eqx
@@ -27,8 +28,10 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array
 
-from .neighbours import find_pairs
-from .scheme import Options, Params, eos, rates
+from .engine import PAIR_LOOPS, rates
+from .kernels import get_kernel
+from .neighbours import Capacity, find_pairs
+from .scheme import Options, Params, eos
 from .state import Clouds, MaterialTable
 
 __all__ = ["Model", "Status", "Carry", "step", "advance", "simulate", "init_carry",
@@ -45,7 +48,10 @@ class Model(eqx.Module):
     """What a run needs besides the clouds and the parameters.
 
     ``mats`` and ``t_end`` are arrays (``t_end`` may differ per batch member); ``opts``,
-    ``k_half`` (neighbour capacity) and ``check`` (runtime diagnostics) are static.
+    ``k_half`` and ``n_extra`` (neighbour capacity: the window half-width and the slots for
+    pairs beyond it, :class:`~pecm_jax.neighbours.Capacity`), ``check`` (runtime diagnostics)
+    and ``pair_loop`` (how the engine loops over the window, :func:`pecm_jax.engine.rates`)
+    are static.
     ``unroll_stages`` (static) traces the two stages of a step one after the other instead of
     through a two-trip loop: the same values and a larger program, and reverse mode is faster
     (Model 1, N = 2000, 200 steps, vmapped pair loops: 1.8 s against 2.2 s with the loop, whose
@@ -58,6 +64,21 @@ class Model(eqx.Module):
     k_half: int = eqx.field(static=True)
     check: bool = eqx.field(static=True, default=True)
     unroll_stages: bool = eqx.field(static=True, default=False)
+    n_extra: int = eqx.field(static=True, default=64)
+    pair_loop: str = eqx.field(static=True, default="auto")
+
+    def __check_init__(self):
+        Capacity(self.k_half, self.n_extra)
+        if self.pair_loop not in PAIR_LOOPS:
+            raise ValueError(f"pair_loop must be one of {PAIR_LOOPS}, got {self.pair_loop!r}")
+
+    @property
+    def capacity(self) -> Capacity:
+        return Capacity(self.k_half, self.n_extra)
+
+    def reallocated(self, need: int) -> "Model":
+        """This model with room for ``need`` extra pairs (and headroom)."""
+        return dataclasses.replace(self, n_extra=self.capacity.grown(need).n_extra)
 
 
 class Status(eqx.Module):
@@ -110,13 +131,15 @@ def _first_bad(bad, values):
     return jnp.any(bad), k, values[k]
 
 
-def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_over, check: bool):
-    """Status code, cloud, quantity and value of the first problem with the proposed step."""
+def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_over, need,
+              check: bool):
+    """Status code, cloud, quantity and value of the first problem with the proposed step (for
+    a neighbour overflow the value is the number of extra pairs needed)."""
     dtype = new.x.dtype
     code = jnp.where(overflow, OVERFLOW, OK).astype(jnp.int32)
     cloud = jnp.where(overflow, first_over, -1).astype(jnp.int32)
     qty = jnp.where(overflow, 6, -1).astype(jnp.int32)
-    val = jnp.asarray(0, dtype)
+    val = jnp.where(overflow, need, 0).astype(dtype)
     if not check:
         return code, cloud, qty, val
     real = new.active & ~new.ghost
@@ -141,8 +164,8 @@ def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_ove
     # One fused test of every condition; the offending cloud is located only when one fails
     # (a normal step pays a single reduction, not one argmax per condition).
     any_bad = jnp.any(functools.reduce(jnp.logical_or, [c[2] for c in cands]))
-    code, cloud, qty, val = jax.lax.cond(any_bad & ~overflow, locate, lambda f: f,
-                                         (code, cloud, qty, val))
+    # a refused value wins over an overflow: a non-finite state is not a reason to reallocate
+    code, cloud, qty, val = jax.lax.cond(any_bad, locate, lambda f: f, (code, cloud, qty, val))
     collapse = (dt0 > 0) & (dt_cfl < 1e-6 * dt0) & (code == OK)
     code = jnp.where(collapse, DT_COLLAPSE, code)
     qty = jnp.where(collapse, 5, qty)
@@ -164,26 +187,28 @@ def step(carry: Carry, model: Model, params: Params) -> Carry:
     # Both stages run through one traced body (a two-trip loop), so the rates are compiled once:
     # stage 0 evaluates at ψ^n and gives ψ^{n+½} = ψ^n + ½Δt ψ̇^n (eq. 4); stage 1 evaluates at
     # ψ^{n+½} and gives ψ^{n+1} = ψ^n + Δt ψ̇^{n+½} (eq. 5).
-    def stage(k, state):
-        at, over, first = state
-        pairs = find_pairs(at.x, at.h, at.active, kh, kernel_h=opts.kernel_h)
-        frac = jnp.where(k == 0, 0.5, 1.0).astype(dt.dtype)
-        nxt = _apply(cl, rates(at, pairs, model.mats, params, opts), frac * dt)
-        first = jnp.where(over, first, pairs.first_overflow)
-        return nxt, over | pairs.overflow, first
+    support = get_kernel(opts.kernel).support
 
-    init = (cl, jnp.asarray(False), jnp.asarray(-1, jnp.int32))
+    def stage(k, state):
+        at, over, first, need = state
+        pairs = find_pairs(at.x, at.h, at.active, model.capacity, support, opts.kernel_h)
+        frac = jnp.where(k == 0, 0.5, 1.0).astype(dt.dtype)
+        nxt = _apply(cl, rates(at, pairs, model.mats, params, opts, model.pair_loop), frac * dt)
+        first = jnp.where(over, first, pairs.first_overflow)
+        return nxt, over | pairs.overflow, first, jnp.maximum(need, pairs.need)
+
+    init = (cl, jnp.asarray(False), jnp.asarray(-1, jnp.int32), jnp.asarray(0, jnp.int32))
     if model.unroll_stages:
-        new, overflow, first_over = stage(1, stage(0, init))
+        new, overflow, first_over, need = stage(1, stage(0, init))
     else:
         # each trip checkpointed: reverse mode then stacks one state per trip, not every
         # intermediate of the rates (value_and_grad of 200 steps, Model 1 at N = 2000, traced as
         # here: 8.6 -> 3.1 s, compile 48 -> 24 s; forward runs unaffected)
-        new, overflow, first_over = jax.lax.fori_loop(0, 2, jax.checkpoint(stage), init)
+        new, overflow, first_over, need = jax.lax.fori_loop(0, 2, jax.checkpoint(stage), init)
 
     dt0 = jnp.where(carry.step == 0, dt_cfl, carry.dt0)
     code, cloud, qty, val = _diagnose(new, model.mats, dt_cfl, dt0, overflow, first_over,
-                                      model.check)
+                                      need, model.check)
     ok = code == OK
     adv = ~done & ok
     clouds = jax.tree_util.tree_map(lambda a, b: jnp.where(adv, a, b), new, cl)

@@ -1,31 +1,72 @@
-"""Fixed-radius neighbour pairs as padded ``(N, K)`` arrays with a mask.
+"""Fixed-radius neighbour pairs: a base window over the sorted clouds plus a list of extra pairs.
 
-In 1D the neighbours of cloud i within its support 2h_i lie, in order of position, in a window of
-``K = 2 k_half + 1`` sorted slots around it (the cloud itself in the middle). :func:`find_pairs`
-(jittable; ``k_half`` static capacity chosen outside jit, see :func:`capacity_for`) sorts the
+In 1D the partners of a cloud lie, in order of position, around it. :func:`find_pairs`
+(jittable; the capacities are static and chosen outside jit, see :func:`allocate`) sorts the
 clouds — a cheap check skips the sort while they are still in order, which in a Lagrangian 1D run
-is almost always — and works in that *sorted frame*: the partner of slot s in column k is slot
-s + k − k_half, so a partner quantity is a shifted slice of the sorted array, not a
-random-access gather (see :func:`column`). :attr:`Pairs.idx` gives the same pairs as cloud indices in cloud order.
+is almost always — and works in that *sorted frame*:
 
-Overflow: the first slot *outside* the window on each side is checked too; if that cloud is still
-inside 2h_i, pairs would be lost, so ``overflow`` is raised (with the first offending cloud) and
-the driver reallocates and reruns — pairs are never dropped silently. Padded slots are masked and
-hold edge values (safe: finite, positive densities).
+- **The base window**: the pairs (s, s + o) with |o| ≤ ``k_half``. The partner of slot s at
+  offset o is slot s + o, so a partner quantity is a shifted slice of the sorted array, not a
+  gather (see :func:`column`), and XLA fuses it into the pair terms. ``k_half`` is set from the
+  initial lattice (the lattice neighbours inside the kernel support), so every cloud pays for the
+  window a typical cloud needs, not for the widest one.
+- **The extra pairs**: every pair farther apart than ``k_half`` slots (light clouds next to a
+  contact with heavy ones, smoothing lengths that grew), as a padded list of unordered slot
+  pairs (s, t), t > s + k_half, of static capacity ``n_extra``. Pair terms are gathered for them
+  and summed onto the clouds with a segment sum; they cost what they number.
+
+The search radius is symmetric and takes the kernel's support: a pair (i, j) is a *candidate*
+when |x_i − x_j| < support · max(h_i, h_j) (this covers both the gather test support · h_i and
+the symmetric one support · (h_i + h_j)/2), and the exact test of ``kernel_h`` then sets its
+mask, separately for each direction. Candidates beyond the window are found from each cloud's
+reach by bisection of the sorted positions (both its own reach and the reach of the clouds that
+reach it), so no pair is missed however the smoothing lengths vary, and none is dropped: when
+the candidates outnumber ``n_extra``, ``overflow`` is raised with the count needed, and the
+driver reallocates to that count (with headroom) and reruns.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Bool, Int
 
-__all__ = ["Pairs", "find_pairs", "capacity_for", "sort_order", "padded", "column", "materialise",
-           "cotangent_barrier"]
+__all__ = ["Pairs", "Capacity", "MAX_EXTRA", "find_pairs", "capacity_for", "allocate", "sort_order", "padded",
+           "column", "materialise", "cotangent_barrier", "pair_list"]
+
+
+# The largest extra-pair capacity a run may allocate: each slot holds two directed pairs, and a
+# pair pass keeps a few dozen float64 temporaries per pair (~2 GB at this bound).
+MAX_EXTRA = 1 << 22
+
+
+@dataclasses.dataclass(frozen=True)
+class Capacity:
+    """Static neighbour capacity: the window half-width ``k_half`` and ``n_extra`` slots for the
+    unordered pairs beyond it (0: window only, any pair beyond it is an overflow)."""
+
+    k_half: int
+    n_extra: int = 0
+
+    def __post_init__(self):
+        for key in ("k_half", "n_extra"):
+            val = getattr(self, key)
+            if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 0:
+                raise ValueError(f"neighbour capacity {key} must be an integer >= 0, got {val!r}")
+            object.__setattr__(self, key, int(val))
+
+    def grown(self, need: int) -> "Capacity":
+        """A capacity holding ``need`` extra pairs with headroom: 1.5 × need and at least twice
+        the present capacity (rounded up to 64), so that a run whose pair count keeps growing
+        reallocates (and recompiles) a logarithmic number of times."""
+        n = max(2 * self.n_extra, int(math.ceil(1.5 * max(int(need), 1) / 64.0)) * 64)
+        return Capacity(self.k_half, n)
 
 
 def padded(a, k: int):
@@ -57,15 +98,11 @@ def materialise(t, a):
 def cotangent_barrier(a):
     """The identity; its tangent, and in reverse mode its cotangent, is :func:`materialise`-d.
 
-    Reverse mode through the pair passes (measured on Model 1, N = 2000, 200 steps, unrolled
-    columns): a per-cloud array read by every offset of a pass gets its cotangent as a sum over
-    the offsets, and a partner column's cotangent is shifted back and summed the same way;
-    XLA's CPU fusion copied those sums, with everything that produces them, into each consumer
-    (single fusions of ~400 operations, run once per consumer): 9.2 s for value_and_grad. With
-    the cotangents materialised: 2.3 s (N = 200, 1000 steps: 3.5 → 2.2 s). The rates use it on
-    the unrolled path only: on the vmapped path that calibration traces, its conditionals cost
-    more than they save (N = 256: 1.58 → 2.16 s; N = 2048: 9.5 → 9.1 s). A ``custom_jvp`` (not
-    ``custom_vjp``) so that forward mode works too; forward runs are unaffected."""
+    In reverse mode through the unrolled pair passes, a per-cloud array read by every offset of
+    a pass gets its cotangent as a sum over the offsets (and a partner column's cotangent is
+    shifted back and summed the same way); XLA's CPU fusion otherwise copies those sums, with
+    everything that produces them, into each consumer. A ``custom_jvp`` (not ``custom_vjp``) so
+    that forward mode works too; forward runs are unaffected (docs/performance.md)."""
     return a
 
 
@@ -105,18 +142,25 @@ class Pairs(eqx.Module):
     """Neighbour pairs in the sorted frame.
 
     ``order[s]``: the cloud in sorted slot s. ``mask[k, s]``: slots s and s + o_k form a pair
-    (o_k = k − k_half; both active, |x_i − x_j| < support·h_i). The mask is stored offset-major,
-    ``(K, N)``, so that each offset's column is contiguous; :attr:`idx` and :attr:`cloud_mask`
-    give the conventional ``(N, K)`` arrays in cloud order. ``overflow``: some pair fell outside
-    the capacity; ``first_overflow``: a cloud (cloud index) where it did.
+    (o_k = k − k_half), stored offset-major ``(K, N)`` so that each offset's column is
+    contiguous. ``ext_s, ext_t``: the extra (unordered) slot pairs beyond the window, t > s +
+    k_half, ``(n_extra,)``; ``ext_mask_st`` (s sees t) and ``ext_mask_ts`` (t sees s) their masks
+    in each direction. ``overflow``: more extra candidates than ``n_extra``; ``need``: how many
+    there are; ``first_overflow``: a cloud (cloud index) whose pairs did not fit.
     """
 
     order: Int[Array, " N"]
     in_order: Bool[Array, ""]
     mask: Bool[Array, "K N"]
+    ext_s: Int[Array, " P"]
+    ext_t: Int[Array, " P"]
+    ext_mask_st: Bool[Array, " P"]
+    ext_mask_ts: Bool[Array, " P"]
     overflow: Bool[Array, ""]
+    need: Int[Array, ""]
     first_overflow: Int[Array, ""]
     k_half: int = eqx.field(static=True)
+    n_extra: int = eqx.field(static=True)
 
     @property
     def offsets(self) -> range:
@@ -133,51 +177,130 @@ class Pairs(eqx.Module):
                             lambda a: tuple(jnp.zeros_like(x).at[self.order].set(x) for x in a),
                             arrays)
 
-    @property
-    def idx(self):
-        """Partner cloud indices ``(N, K)`` in cloud order (masked slots hold the cloud itself)."""
-        n = self.order.shape[0]
-        slot = jnp.clip(jnp.arange(n, dtype=jnp.int32)[:, None]
-                        + jnp.arange(-self.k_half, self.k_half + 1, dtype=jnp.int32)[None, :], 0, n - 1)
-        j = jnp.where(self.mask.T, self.order[slot], self.order[:, None])
-        return jnp.zeros_like(j).at[self.order].set(j)
-
-    @property
-    def cloud_mask(self):
-        """``(N, K)`` mask in cloud order (rows indexed by cloud, columns as :attr:`idx`)."""
-        return jnp.zeros_like(self.mask.T).at[self.order].set(self.mask.T)
+    def extra_directed(self):
+        """The extra pairs as directed slot pairs (i, j) with their masks, ``(2 n_extra,)`` each:
+        (s, t) then (t, s)."""
+        return (jnp.concatenate([self.ext_s, self.ext_t]),
+                jnp.concatenate([self.ext_t, self.ext_s]),
+                jnp.concatenate([self.ext_mask_st, self.ext_mask_ts]))
 
 
-def capacity_for(h_over_dx: float, support: float = 2.0, margin: int = 1) -> int:
+def pair_list(pairs: Pairs):
+    """All directed pairs (i, j) as numpy arrays of cloud indices (outside jit; for tests and
+    inspection): i sees j under the kernel test, window and extras together."""
+    order = np.asarray(pairs.order)
+    mask = np.asarray(pairs.mask)
+    n = order.shape[0]
+    ii, jj = [], []
+    for k, o in enumerate(pairs.offsets):
+        s = np.nonzero(mask[k])[0]
+        ii.append(order[s])
+        jj.append(order[s + o])
+    if pairs.n_extra:
+        i, j, m = (np.asarray(a) for a in pairs.extra_directed())
+        ii.append(order[i[m]])
+        jj.append(order[j[m]])
+    del n
+    return np.concatenate(ii), np.concatenate(jj)
+
+
+def capacity_for(h_over_dx: float, support: float = 2.0, margin: int = 0) -> int:
     """Window half-width for a lattice with h/ΔX = ``h_over_dx``: the lattice neighbours inside
-    the support on one side, plus ``margin`` (overflow beyond it is caught and reallocated)."""
-    return int(math.ceil(support * h_over_dx)) + margin
+    the support on one side (plus ``margin``). Pairs beyond it go to the extra list."""
+    return max(1, int(math.ceil(support * h_over_dx - 1e-9)) + margin)
 
 
-def find_pairs(x, h, active, k_half: int, support: float = 2.0, kernel_h: str = "h_i") -> Pairs:
-    """Neighbour window of every cloud (jittable; ``k_half`` static).
+def _pair_radius(h_i, h_j, support, kernel_h):
+    return support * h_i if kernel_h == "h_i" else 0.5 * support * (h_i + h_j)
+
+
+def find_pairs(x, h, active, capacity, support: float = 2.0, kernel_h: str = "h_i") -> Pairs:
+    """Neighbour pairs of every cloud (jittable; ``capacity`` static: a :class:`Capacity`, or an
+    int window half-width with no extra list).
 
     A pair (i, j) is kept where |x_i − x_j| < support · h, with h = h_i (``kernel_h='h_i'``,
-    gather) or h = h_ij = (h_i + h_j)/2 (``'h_ij'``, symmetric)."""
+    gather) or h = h_ij = (h_i + h_j)/2 (``'h_ij'``, symmetric); ``support`` is the kernel's
+    support radius in units of h. Clouds whose x or h is not finite are left out."""
+    if kernel_h not in ("h_i", "h_ij"):
+        raise ValueError(f"kernel_h must be 'h_i' or 'h_ij', got {kernel_h!r}")
+    if not isinstance(capacity, Capacity):
+        capacity = Capacity(int(capacity), 0)
+    k_half, n_extra = capacity.k_half, capacity.n_extra
     n = x.shape[0]
+    # a cloud whose position or smoothing length is not finite takes no part in any pair (the
+    # runtime diagnostics name it; without them its NaN stays in its own state)
+    active = active & jnp.isfinite(x) & jnp.isfinite(h)
     order, in_order = sort_order(x, active)
     xs, hs, acts = jax.lax.cond(in_order, lambda a: a, lambda a: tuple(v[order] for v in a),
                                 (x, h, active))
-    radius = support * hs
     s = jnp.arange(n, dtype=jnp.int32)
-    kk = k_half + 1
-    xp, ap = padded(xs, kk), padded(acts, kk)
-    if kernel_h not in ("h_i", "h_ij"):
-        raise ValueError(f"kernel_h must be 'h_i' or 'h_ij', got {kernel_h!r}")
-    hp = padded(hs, kk) if kernel_h == "h_ij" else None
+    kk = k_half
+    xp, ap, hp = padded(xs, kk), padded(acts, kk), padded(hs, kk)
 
     def col(o):
         inb = (s + o >= 0) & (s + o < n)
-        rad = radius if hp is None else 0.5 * support * (hs + column(hp, kk, o, n))
+        rad = _pair_radius(hs, column(hp, kk, o, n), support, kernel_h)
         near = jnp.abs(xs - column(xp, kk, o, n)) < rad
         return inb & acts & column(ap, kk, o, n) & near
 
     mask = jnp.stack([col(o) for o in range(-k_half, k_half + 1)])
-    over = col(-kk) | col(kk)
-    return Pairs(order=order, in_order=in_order, mask=mask, overflow=jnp.any(over),
-                 first_overflow=order[jnp.argmax(over)], k_half=k_half)
+
+    # Candidates beyond the window. reach_hi[s]: the last slot within support·h_s to the right;
+    # reached[s]: the last slot t whose own reach extends left to s or beyond. Any partner t > s
+    # of s (under either test) is at most max(reach_hi, reached)[s]. The radii are inflated by a
+    # relative 1e-12 so that rounding in x + R against |x_i − x_j| < R cannot lose a candidate;
+    # the exact test below decides.
+    big = jnp.asarray(jnp.finfo(xs.dtype).max, xs.dtype)
+    key = jnp.where(acts, xs, big)
+    rad = jnp.where(acts, support * hs, 0.0) * (1.0 + 1e-12) + jnp.finfo(xs.dtype).tiny
+
+    def extents(_):
+        hi = jnp.searchsorted(key, key + rad, side="left").astype(jnp.int32) - 1
+        lo = jnp.searchsorted(key, key - rad, side="right").astype(jnp.int32)
+        lo = jnp.where(acts, lo, n)
+        reached = jax.lax.cummax(jnp.full((n + 1,), -1, jnp.int32).at[lo].max(s)[:n])
+        far = jnp.maximum(hi, reached)
+        return jnp.where(acts, jnp.maximum(far - s - k_half, 0), 0)
+
+    # cheap test first: no cloud reaches past the window when the largest radius is shorter than
+    # the smallest gap of k_half + 1 slots (the common case of a smooth lattice)
+    if n > k_half + 1:
+        gap = jnp.where(acts[k_half + 1:], key[k_half + 1:] - key[:-(k_half + 1)], big)
+    else:
+        gap = jnp.full((1,), big)
+    none_beyond = jnp.min(gap) > jnp.max(rad)
+    count = jax.lax.cond(none_beyond, lambda _: jnp.zeros((n,), jnp.int32), extents, None)
+    csum = jnp.cumsum(count)
+    need = csum[-1]
+    overflow = need > n_extra
+    first_overflow = order[jnp.clip(jnp.searchsorted(csum, n_extra, side="right"), 0, n - 1)]
+    if n_extra:
+        p = jnp.arange(n_extra, dtype=jnp.int32)
+        es = jnp.clip(jnp.searchsorted(csum, p, side="right").astype(jnp.int32), 0, n - 1)
+        et = es + k_half + 1 + p - (csum[es] - count[es])
+        valid = p < jnp.minimum(need, n_extra)
+        et = jnp.where(valid, jnp.clip(et, 0, n - 1), es)
+        xi, xj, hi_, hj = xs[es], xs[et], hs[es], hs[et]
+        both = valid & acts[es] & acts[et] & (et != es)
+        dist = jnp.abs(xi - xj)
+        m_st = both & (dist < _pair_radius(hi_, hj, support, kernel_h))
+        m_ts = both & (dist < _pair_radius(hj, hi_, support, kernel_h))
+    else:
+        es = et = jnp.zeros((0,), jnp.int32)
+        m_st = m_ts = jnp.zeros((0,), bool)
+    return Pairs(order=order, in_order=in_order, mask=mask, ext_s=es, ext_t=et,
+                 ext_mask_st=m_st, ext_mask_ts=m_ts, overflow=overflow, need=need,
+                 first_overflow=first_overflow, k_half=k_half, n_extra=n_extra)
+
+
+@functools.partial(jax.jit, static_argnames=("k_half", "support", "kernel_h"))
+def _need(x, h, active, k_half, support, kernel_h):
+    return find_pairs(x, h, active, Capacity(k_half, 0), support, kernel_h).need
+
+
+def allocate(x, h, active, k_half: int, support: float = 2.0, kernel_h: str = "h_i",
+             minimum: int = 64) -> Capacity:
+    """The capacity for a state (outside jit): window ``k_half`` and room for 1.5 × the extra
+    pairs it needs (rounded up to 64), at least ``minimum``."""
+    need = int(_need(x, h, active, int(k_half), float(support), kernel_h))
+    return Capacity(int(k_half), max(int(minimum), int(math.ceil(1.5 * need / 64.0)) * 64))

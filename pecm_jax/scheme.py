@@ -1,8 +1,9 @@
-"""The discrete schemes: pair geometry, corrections, modularizing factors and rates.
+"""The paper's equations: corrections, modularizing factors and discrete rates, one function each.
 
-RKPM (paper §III, eqs. 8–15) and PECM (§IV, eqs. 16–25) share :func:`pair_geometry` and the
-correction solver, and differ only in their terms. Every paper equation lives in one function
-that cites its number. Where the OCR of the paper is damaged, the reading of
+RKPM (paper §III, eqs. 8–15) and PECM (§IV, eqs. 16–25) are term sets
+(:mod:`pecm_jax.rkpm`, :mod:`pecm_jax.pecm`) over the shared pair engine
+(:mod:`pecm_jax.engine`), built from the functions here. Every paper equation lives in one
+function that cites its number. Where the OCR of the paper is damaged, the reading of
 ``shared/notes/interpretation.md`` is the default and the alternatives are named options of
 :class:`Options`.
 
@@ -21,10 +22,9 @@ from jaxtyping import Array, Float
 
 from .kernels import get_kernel
 from .materials import pressure, sound_speed
-from .neighbours import Pairs, column, cotangent_barrier, padded
 from .state import Clouds, MaterialTable
 
-__all__ = ["Params", "Options", "PairGeometry", "pair_geometry", "rates", "TABLE_III"]
+__all__ = ["Params", "Options", "PairGeometry", "Rates", "eos", "TABLE_III"]
 
 TABLE_III = dict(tau=0.1, alpha=1.0, beta=2.0, eps=0.01, g1=1.0, g2=1.0, eta=0.01, delta=0.1,
                  theta=0.01)
@@ -132,69 +132,14 @@ class Options:
             raise ValueError(f"heat_gate_tol must be >= 0, got {self.heat_gate_tol}")
 
 
-UNROLL_MAX_K_HALF = 8
-
-
 class PairGeometry(eqx.Module):
-    """r_ij, W(r_ij, h_i), ∇_iW(r_ij, h_i) and the pair mask for one window offset (one
-    ``(N,)`` column of the sorted frame, see :mod:`pecm_jax.neighbours`); zero where masked."""
+    """r_ij = x_i − x_j, W(r_ij, h) and ∂W(r_ij, h)/∂x_i of a set of pairs, and their mask
+    (h = h_i, or h_ij = (h_i + h_j)/2 for ``kernel_h='h_ij'``); zero where masked."""
 
     mask: Array
     r: Array
     w: Array
     dw: Array
-
-
-class _Frame(eqx.Module):
-    """Sorted-frame cloud arrays, padded for partner columns."""
-
-    n: int = eqx.field(static=True)
-    kh: int = eqx.field(static=True)
-    mask: Array           # (K, N)
-    cols: dict            # name -> padded (N + 2 kh,) array
-
-    def col(self, name, o):
-        return column(self.cols[name], self.kh, o, self.n)
-
-    def mask_at(self, o):
-        if isinstance(o, int):
-            return self.mask[o + self.kh]
-        return jax.lax.dynamic_index_in_dim(self.mask, o + self.kh, keepdims=False)
-
-
-def pair_geometry(x, h, fr: _Frame, o, kernel, kernel_h: str = "h_i") -> PairGeometry:
-    """Pair geometry of offset ``o``: r_ij = x_i − x_j, W and ∂W/∂x_i with h_i (or with
-    h_ij = (h_i + h_j)/2 for ``kernel_h='h_ij'``) in the sorted frame."""
-    m = fr.mask_at(o)
-    r = jnp.where(m, x - fr.col("x", o), 0.0)
-    hk = h if kernel_h == "h_i" else 0.5 * (h + fr.col("h", o))
-    w, dw = kernel.w_dw(r, hk)
-    return PairGeometry(mask=m, r=r, w=jnp.where(m, w, 0.0), dw=jnp.where(m, dw, 0.0))
-
-
-def pair_sum(f, offsets, unrolled: bool):
-    """Σ_j of the pair terms ``f(o)`` (a pytree of ``(N,)`` arrays) over the window offsets.
-
-    Unrolled (small windows): one fused vector loop per term and a fixed summation order —
-    measured several times faster on the CPU than an ``(N, K)`` array reduced over its short
-    axis. Vmapped (large windows, after a reallocation): one traced body whatever K, so compile
-    time stays bounded."""
-    offsets = list(offsets)
-    if not offsets:
-        raise ValueError("empty pair window")
-    if unrolled:
-        outs = [f(o) for o in offsets]
-        return jax.tree_util.tree_map(lambda *xs: psum(xs), *outs)
-    stacked = jax.vmap(f)(jnp.asarray(offsets, jnp.int32))
-    return jax.tree_util.tree_map(lambda a: jnp.sum(a, axis=0), stacked)
-
-
-def psum(columns):
-    """Σ of per-offset columns in a fixed order (bit-reproducible)."""
-    acc = columns[0]
-    for c in columns[1:]:
-        acc = acc + c
-    return acc
 
 
 def _safe_div(num, den, mask):
@@ -385,167 +330,3 @@ def eos(clouds: Clouds, mats: MaterialTable):
     p = pressure(clouds.rho, clouds.e, mats.c0sq[k], mats.rho0[k], mats.gamma[k], mats.no_tension[k])
     c = sound_speed(clouds.rho, clouds.e, p, mats.c0sq[k], mats.gamma[k])
     return p, c
-
-
-def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opts: Options) -> Rates:
-    """Time derivatives of (x, v, ρ, e, h) of every cloud (ghost and padding rates are zeroed
-    by the integrator, not here). dx/dt = v, dh/dt = −(h/ρ) dρ/dt.
-
-    Evaluated in the sorted frame of ``pairs`` in three passes over the window offsets
-    (:func:`pair_sum`): the correction moments, the velocity divergence (for ζ), and the rates;
-    returned in cloud order. RKPM and PECM share the geometry, the corrections and the pair
-    means, and differ only in their factors and discrete equations.
-    """
-    kernel = get_kernel(opts.kernel)
-    n, kh = clouds.x.shape[0], pairs.k_half
-    unrolled = kh <= UNROLL_MAX_K_HALF
-    cs = Clouds(*pairs.to_sorted(*(getattr(clouds, k) for k in
-                  ("x", "v", "rho", "e", "h", "m", "material", "district", "ghost", "active"))))
-    p, c = eos(cs, mats)
-    # reverse mode through unrolled columns: materialise the cotangents (see cotangent_barrier;
-    # on the vmapped path its conditionals cost more than they save: +36 % at N = 256)
-    cb = cotangent_barrier if unrolled else (lambda a: a)
-    x, rho, v, e, h, p, c = (cb(a) for a in (cs.x, cs.rho, cs.v, cs.e, cs.h, p, c))
-    b = cb(cs.m / rho)
-    pecm = opts.method == "pecm"
-    per_cloud = dict(x=x, rho=rho, v=v, e=e, h=h, c=c, b=b, m=cs.m, p=p)
-    if opts.method == "rkpm":
-        per_cloud["prr"] = p / rho**2
-    if opts.heat_pairs == "same_material":
-        per_cloud["mat"] = cs.material
-    fr = _Frame(n=n, kh=kh, mask=pairs.mask,
-                cols={k: padded(a, kh) for k, a in per_cloud.items()})
-    offs = list(pairs.offsets)
-    # With n_c = 0 the self pair's gradient C_i ∇W(0) vanishes: it enters only the moments.
-    offs_pairs = [o for o in offs if o != 0] if opts.n_c == 0 else offs
-    geo_of = lambda o: pair_geometry(x, h, fr, o, kernel, opts.kernel_h)
-
-    def pass_moments(o):
-        g = geo_of(o)
-        b_j = jnp.where(g.mask, fr.col("b", o), 0.0)
-        m_j = jnp.where(g.mask, fr.col("m", o), 0.0)
-        out = moments(b_j, g, opts.n_c)
-        if pecm:
-            out = out + moments(m_j, g, opts.n_c)
-        if renorm:
-            out = out + renormalisation_moments(b_j, g, opts.n_c)
-            if pecm:
-                out = out + renormalisation_moments(m_j, g, opts.n_c)
-        if opts.n_c == 0:
-            # C_i is constant over i's pairs, so Σ_j b_j v_ij C_i ∇W_ij = C_i Σ_j b_j v_ij ∇W_ij:
-            # the divergence needs no pass of its own.
-            out = out + (b_j * jnp.where(g.mask, v - fr.col("v", o), 0.0) * g.dw,)
-        return out
-
-    renorm = opts.gradient == "renormalised"
-    mom = pair_sum(pass_moments, offs, unrolled)
-    nm = 1 if opts.n_c == 0 else 3
-    nw = 2 if pecm else 1                 # correction weights: b (and m for PECM)
-    mom = tuple(cb(a) for a in mom)
-    coef_b = correction_coefficients(mom[:nm], opts.n_c)
-    coef_m = correction_coefficients(mom[nm:2 * nm], opts.n_c) if pecm else None
-    if renorm:
-        ns = opts.n_c + 1
-        srm = mom[nw * nm: nw * nm + ns], mom[nw * nm + ns: nw * nm + 2 * ns]
-        coef_b = gradient_renormalisation(coef_b, mom[:nm], srm[0], opts.n_c)
-        if pecm:
-            coef_m = gradient_renormalisation(coef_m, mom[nm:2 * nm], srm[1], opts.n_c)
-
-    def common(o):
-        g = geo_of(o)
-        M = g.mask
-        b_j = jnp.where(M, fr.col("b", o), 0.0)
-        v_ij = jnp.where(M, v - fr.col("v", o), 0.0)
-        return g, M, b_j, v_ij, rkpm_kernel_gradient(coef_b, g, opts.n_c)
-
-    def pass_div(o):
-        _, _, b_j, v_ij, grad_r = common(o)
-        return divergence_term(b_j, v_ij, grad_r)
-
-    recon = opts.reconstruct != "off"
-    if recon:
-        def pass_grads(o):
-            """Cloud gradients of v, e, p: −Σ_j b_j (f_i − f_j) ∇_iW^R_ij."""
-            _, M, b_j, v_ij, grad_r = common(o)
-            d = lambda k: jnp.where(M, per_cloud[k] - fr.col(k, o), 0.0)
-            return tuple(divergence_term(b_j, f, grad_r) for f in (v_ij, d("e"), d("p")))
-
-        grads = pair_sum(pass_grads, offs_pairs, unrolled)
-    if opts.n_c == 0:
-        div_v = -coef_b[0] * mom[-1]
-    elif recon:
-        div_v = grads[0]
-    else:
-        div_v = pair_sum(pass_div, offs_pairs, unrolled)
-    coef_b = tuple(cb(a) for a in coef_b)
-    if pecm:
-        coef_m = tuple(cb(a) for a in coef_m)
-    if recon:
-        grads = tuple(cb(a) for a in grads)
-    z = cb(zeta(h, c, div_v, params.g1, params.g2))
-    extra = {"z": padded(z, kh)}
-    if recon:
-        extra.update({f"g{k}": padded(g, kh) for k, g in zip("vep", grads)})
-    fr = _Frame(n=n, kh=kh, mask=pairs.mask, cols={**fr.cols, **extra})
-
-    everywhere = jnp.ones((n,), bool)
-
-    def pair_factors(o):
-        """The modularizing factors of the pairs (s, s + o), evaluated unmasked (all
-        denominators are positive for any two valid clouds) and masked by the gradient they
-        multiply. (They are symmetric in i ↔ j, but computing them for o > 0 only and shifting
-        them for −o measured slower on the CPU: 3.5 against 2.5 ms per evaluation at N = 10⁴.)"""
-        r = x - fr.col("x", o)
-        v_ij = v - fr.col("v", o)
-        e_ij = e - fr.col("e", o)
-        p_ij = p - fr.col("p", o)
-        if recon:
-            rec = lambda k, f_ij, g: limited_difference(f_ij, g, fr.col(k, o), r)
-            v_ij = rec("gv", v_ij, grads[0])
-            e_ij = rec("ge", e_ij, grads[1])
-            p_ij = rec("gp", p_ij, grads[2])
-        h_j, rho_j, c_j = fr.col("h", o), fr.col("rho", o), fr.col("c", o)
-        h_ij = 0.5 * (h + h_j)
-        c_ij = 0.5 * (c + c_j)
-        rho_ij = 0.5 * (rho + rho_j)
-        mu = mu_ij(v_ij, r, h_ij if opts.mu_h == "h_ij" else h_j, h_ij, params.eps, everywhere)
-        gate_pi = compression_gate(v_ij, r, everywhere)
-        gate_h = heat_gate(mu, c_ij, opts.heat_gate_tol, everywhere)
-        if opts.heat_pairs == "same_material":
-            gate_h = gate_h & (cs.material == fr.col("mat", o))
-        zeta_ij = 0.5 * (z + fr.col("z", o))
-        if not pecm:
-            pi = pi_sph(mu, c_ij, rho_ij, params.alpha, params.beta, gate_pi)
-            hf = heat_flux_sph(zeta_ij, e_ij, r, rho_ij, h_ij, params.eta, gate_h)
-            return pi, hf
-        rho_hat = rho * rho_j / (rho + rho_j)
-        pi1 = pi_pecm_1(mu, c_ij, rho_ij, params.alpha, params.beta, gate_pi)
-        pi2 = pi_pecm_2(mu, c_ij, rho_hat if opts.pi2_density == "harmonic" else rho_ij,
-                        params.alpha, params.beta, gate_pi)
-        hf = heat_flux_pecm(zeta_ij, rho_hat if opts.heat_density == "harmonic" else rho_ij,
-                            e_ij, r, h_ij, params.eta, gate_h)
-        phi = velocity_factor(p_ij, r, h_ij, c_ij, rho_ij, params.delta,
-                              params.theta, everywhere)
-        return pi1, pi2, hf, phi
-
-    factors = pair_factors
-
-    def pass_rates(o):
-        g, M, b_j, v_ij, grad_r = common(o)
-        if not pecm:
-            pi, hf = factors(o)
-            m_j = jnp.where(M, fr.col("m", o), 0.0)
-            pp = jnp.where(M, per_cloud["prr"] + fr.col("prr", o), 0.0)
-            return rkpm_rate_terms(m_j, pp, v_ij, pi, hf, grad_r)
-        pi1, pi2, hf, phi = factors(o)
-        grad_p = pecm_kernel_gradient(coef_m, g, opts.n_c)
-        p_j = jnp.where(M, fr.col("p", o) - (p if opts.pressure == "difference" else 0.0), 0.0)
-        return pecm_rate_terms(b_j, p, p_j, v_ij, phi, pi1, pi2, hf, grad_r, grad_p)
-
-    drho, dv, de = pair_sum(pass_rates, offs_pairs, unrolled)
-    if pecm:
-        drho = rho * drho
-        de = de / rho
-    dh = -(h / rho) * drho
-    dv, drho, de, dh = pairs.to_clouds(dv, drho, de, dh)
-    return Rates(x=clouds.v, v=dv, rho=drho, e=de, h=dh)

@@ -1,0 +1,291 @@
+"""The pair engine: pair passes over the window and the extra pairs, shared by every scheme.
+
+A *scheme* (:class:`Scheme`; :class:`pecm_jax.pecm.PECM`, :class:`pecm_jax.rkpm.RKPM`) supplies
+its pair terms; the engine evaluates them. :func:`rates` runs one evaluation of the rates in
+the sorted frame of the :class:`~pecm_jax.neighbours.Pairs`, in two pair passes (three with
+``n_c = 1`` or the limited reconstruction):
+
+1. **moments** — the correction moments of each of the scheme's correction weights (eqs. 9–10,
+   17–18), the renormalisation moments if asked, and (for n_c = 0) the velocity divergence;
+2. (only for n_c = 1 or ``reconstruct``) **cloud gradients** of v, e, p with the RKPM gradient;
+3. **rates** — the scheme's factors and discrete equations.
+
+A pass calls a *term* ``term(I, J, M)``: ``I`` and ``J`` map field names to the values of the
+two clouds of each pair (:class:`Side`), ``M`` is the pair mask, and the term returns a pytree of
+per-pair arrays, summed onto cloud i. Over the window a side is a per-cloud array (I) or a
+shifted column (J), unrolled offset by offset (or, with ``loop='vmapped'``, one vmapped body);
+over the extra pairs both sides are gathers and the sum is a segment sum. The same term serves
+both, so no scheme code knows the layout.
+"""
+
+from __future__ import annotations
+
+import abc
+
+import jax
+import jax.numpy as jnp
+
+from .kernels import get_kernel
+from .neighbours import Pairs, column, cotangent_barrier, padded
+from .scheme import (Options, PairGeometry, Params, Rates, compression_gate,
+                     correction_coefficients, divergence_term, eos, gradient_renormalisation,
+                     heat_gate, limited_difference, moments, mu_ij, pecm_kernel_gradient,
+                     renormalisation_moments, rkpm_kernel_gradient, zeta)
+from .state import Clouds, MaterialTable
+
+__all__ = ["Scheme", "Side", "Frame", "PairGeometry", "pair_geometry", "pair_sum", "rates",
+           "UNROLL_MAX_K_HALF", "PAIR_LOOPS"]
+
+UNROLL_MAX_K_HALF = 8
+PAIR_LOOPS = ("auto", "unrolled", "vmapped")
+
+
+class Side:
+    """The values of one cloud of each pair: ``side['rho']``. Over the window the i side holds
+    per-cloud arrays and the j side their shifted columns; over the extra pairs both are
+    gathers. Values are made on first use and kept."""
+
+    def __init__(self, get):
+        self._get, self._cache = get, {}
+
+    def __getitem__(self, name):
+        if name not in self._cache:
+            self._cache[name] = self._get(name)
+        return self._cache[name]
+
+
+def pair_geometry(I: Side, J: Side, M, kernel, kernel_h: str = "h_i") -> PairGeometry:
+    """Pair geometry: r_ij = x_i − x_j, W and ∂W/∂x_i with h_i (or with h_ij = (h_i + h_j)/2 for
+    ``kernel_h='h_ij'``)."""
+    r = jnp.where(M, I["x"] - J["x"], 0.0)
+    hk = I["h"] if kernel_h == "h_i" else 0.5 * (I["h"] + J["h"])
+    w, dw = kernel.w_dw(r, hk)
+    return PairGeometry(mask=M, r=r, w=jnp.where(M, w, 0.0), dw=jnp.where(M, dw, 0.0))
+
+
+def pair_sum(f, offsets, unrolled: bool):
+    """Σ over the window offsets of the pair terms ``f(o)`` (a pytree of ``(N,)`` arrays).
+
+    Unrolled: one fused vector loop per offset and a fixed summation order (bit-reproducible).
+    Vmapped: one traced body whatever the window, so compile time stays bounded."""
+    offsets = list(offsets)
+    if not offsets:
+        raise ValueError("empty pair window")
+    if unrolled:
+        outs = [f(o) for o in offsets]
+        return jax.tree_util.tree_map(lambda *xs: psum(xs), *outs)
+    stacked = jax.vmap(f)(jnp.asarray(offsets, jnp.int32))
+    return jax.tree_util.tree_map(lambda a: jnp.sum(a, axis=0), stacked)
+
+
+def psum(columns):
+    """Σ of per-offset columns in a fixed order (bit-reproducible)."""
+    acc = columns[0]
+    for c in columns[1:]:
+        acc = acc + c
+    return acc
+
+
+class Frame:
+    """Per-cloud fields in the sorted frame of ``pairs``, and the pair passes over them."""
+
+    def __init__(self, pairs: Pairs, fields: dict, unrolled: bool):
+        self.pairs, self.fields, self.unrolled = pairs, dict(fields), unrolled
+        self.n, self.kh = next(iter(fields.values())).shape[0], pairs.k_half
+        self._padded = {}
+
+    def with_fields(self, **more) -> "Frame":
+        fr = Frame(self.pairs, {**self.fields, **more}, self.unrolled)
+        fr._padded = dict(self._padded)
+        return fr
+
+    def _col(self, name, o):
+        if name not in self._padded:
+            self._padded[name] = padded(self.fields[name], self.kh)
+        return column(self._padded[name], self.kh, o, self.n)
+
+    def _mask(self, o):
+        if isinstance(o, int):
+            return self.pairs.mask[o + self.kh]
+        return jax.lax.dynamic_index_in_dim(self.pairs.mask, o + self.kh, keepdims=False)
+
+    def pass_(self, term, offsets):
+        """Σ_j of ``term(I, J, M)`` for every cloud i: over the window ``offsets``, then over
+        the extra pairs (segment sum)."""
+        own = Side(lambda k: self.fields[k])
+
+        def window(o):
+            return term(own, Side(lambda k: self._col(k, o)), self._mask(o))
+
+        total = pair_sum(window, offsets, self.unrolled)
+        if self.pairs.n_extra:
+            i, j, m = self.pairs.extra_directed()
+            out = term(Side(lambda k: self.fields[k][i]), Side(lambda k: self.fields[k][j]), m)
+            seg = lambda a: jax.ops.segment_sum(jnp.where(m, a, 0.0), i, num_segments=self.n)
+            total = jax.tree_util.tree_map(lambda a, b: a + seg(b), total, out)
+        return total
+
+
+class Scheme(abc.ABC):
+    """A scheme: its correction weights and its pair terms over the shared engine.
+
+    ``weights``: the per-cloud weights ω_j of its corrected kernels ('b' = m/ρ for W^RKPM,
+    'm' for W^PECM); the engine forms each kernel's corrected gradient, named ``grad_<weight>``
+    in the pair values handed to :meth:`rate_terms`."""
+
+    weights: tuple = ()
+
+    def cloud_fields(self, f: dict, opts: Options) -> dict:
+        """Extra per-cloud fields the scheme's pair terms read (default: none)."""
+        return {}
+
+    @abc.abstractmethod
+    def rate_terms(self, I: Side, J: Side, pv: dict, params: Params, opts: Options):
+        """Per-pair terms (dρ, dv, de) of cloud i; ``pv``: the engine's pair values (geometry
+        ``g``, mask ``M``, b_j, v_ij, the corrected gradients, the factor inputs)."""
+
+    @abc.abstractmethod
+    def finish(self, sums, f: dict):
+        """(dρ/dt, dv/dt, de/dt) of every cloud from the summed terms and the cloud fields."""
+
+
+# the corrected kernel gradient of each correction weight: W^RKPM (b_j) and W^PECM (m_j)
+KERNEL_GRADIENTS = {"b": rkpm_kernel_gradient, "m": pecm_kernel_gradient}
+
+
+def factor_inputs(I: Side, J: Side, M, params: Params, opts: Options) -> dict:
+    """The pair quantities the modularizing factors of both schemes read: the (optionally
+    reconstructed, :func:`~pecm_jax.scheme.limited_difference`) differences v_ij, e_ij, p_ij,
+    the pair means h_ij, c_ij, ρ_ij, ζ_ij, μ_ij, and the compression and heat gates, all zero or
+    False outside the mask ``M`` (so no factor is evaluated on a padded or absent pair)."""
+    r = I["x"] - J["x"]
+    v_ij, e_ij, p_ij = I["v"] - J["v"], I["e"] - J["e"], I["p"] - J["p"]
+    if opts.reconstruct != "off":
+        rec = lambda k, q: limited_difference(q, I[k], J[k], r)
+        v_ij, e_ij, p_ij = rec("gv", v_ij), rec("ge", e_ij), rec("gp", p_ij)
+    h_ij = 0.5 * (I["h"] + J["h"])
+    c_ij = 0.5 * (I["c"] + J["c"])
+    rho_ij = 0.5 * (I["rho"] + J["rho"])
+    mu = mu_ij(v_ij, r, h_ij if opts.mu_h == "h_ij" else J["h"], h_ij, params.eps, M)
+    gate_h = heat_gate(mu, c_ij, opts.heat_gate_tol, M)
+    if opts.heat_pairs == "same_material":
+        gate_h = gate_h & (I["mat"] == J["mat"])
+    return dict(r_raw=r, v_rec=v_ij, e_rec=e_ij, p_rec=p_ij, h_ij=h_ij, c_ij=c_ij,
+                rho_ij=rho_ij, mu=mu, gate_pi=compression_gate(v_ij, r, M), gate_h=gate_h,
+                zeta_ij=0.5 * (I["z"] + J["z"]))
+
+
+def _scheme(method: str) -> Scheme:
+    from .pecm import PECM
+    from .rkpm import RKPM
+    return {"pecm": PECM(), "rkpm": RKPM()}[method]
+
+
+def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opts: Options,
+          loop: str = "auto") -> Rates:
+    """Time derivatives of (x, v, ρ, e, h) of every cloud (ghost and padding rates are zeroed
+    by the integrator, not here): dx/dt = v, dh/dt = −(h/ρ) dρ/dt, and the scheme's dρ/dt,
+    dv/dt, de/dt from its pair terms (the passes of this module); returned in cloud order.
+
+    ``loop``: ``'unrolled'`` window offsets, ``'vmapped'`` (one traced body; what reverse-mode
+    calibration uses), or ``'auto'`` (unrolled up to k_half = 8)."""
+    if loop not in PAIR_LOOPS:
+        raise ValueError(f"pair loop must be one of {PAIR_LOOPS}, got {loop!r}")
+    scheme = _scheme(opts.method)
+    kernel = get_kernel(opts.kernel)
+    kh = pairs.k_half
+    unrolled = kh <= UNROLL_MAX_K_HALF if loop == "auto" else loop == "unrolled"
+    cs = Clouds(*pairs.to_sorted(*(getattr(clouds, k) for k in
+                  ("x", "v", "rho", "e", "h", "m", "material", "district", "ghost", "active"))))
+    p, c = eos(cs, mats)
+    # reverse mode through unrolled columns: materialise the cotangents (see cotangent_barrier;
+    # on the vmapped path its conditionals cost more than they save)
+    cb = cotangent_barrier if unrolled else (lambda a: a)
+    x, rho, v, e, h, p, c = (cb(a) for a in (cs.x, cs.rho, cs.v, cs.e, cs.h, p, c))
+    b = cb(cs.m / rho)
+    f = dict(x=x, rho=rho, v=v, e=e, h=h, c=c, b=b, m=cs.m, p=p)
+    f.update(scheme.cloud_fields(f, opts))
+    if opts.heat_pairs == "same_material":
+        f["mat"] = cs.material
+    fr = Frame(pairs, f, unrolled)
+    n_c = opts.n_c
+    offs = list(pairs.offsets)
+    # With n_c = 0 the self pair's gradient C_i ∇W(0) vanishes: it enters only the moments.
+    offs_pairs = [o for o in offs if o != 0] if n_c == 0 else offs
+    renorm = opts.gradient == "renormalised"
+    geo = lambda I, J, M: pair_geometry(I, J, M, kernel, opts.kernel_h)
+
+    def pass_moments(I, J, M):
+        g = geo(I, J, M)
+        wj = {w: jnp.where(M, J[w], 0.0) for w in scheme.weights}
+        out = ()
+        for w in scheme.weights:
+            out = out + moments(wj[w], g, n_c)
+        if renorm:
+            for w in scheme.weights:
+                out = out + renormalisation_moments(wj[w], g, n_c)
+        if n_c == 0:
+            # C_i is constant over i's pairs, so Σ_j b_j v_ij C_i ∇W_ij = C_i Σ_j b_j v_ij ∇W_ij:
+            # the divergence needs no pass of its own.
+            out = out + (wj["b"] * jnp.where(M, I["v"] - J["v"], 0.0) * g.dw,)
+        return out
+
+    mom = fr.pass_(pass_moments, offs)
+    mom = tuple(cb(a) for a in mom)
+    nm = 1 if n_c == 0 else 3
+    nw = len(scheme.weights)
+    coef = {w: correction_coefficients(mom[k * nm:(k + 1) * nm], n_c)
+            for k, w in enumerate(scheme.weights)}
+    if renorm:
+        ns = n_c + 1
+        for k, w in enumerate(scheme.weights):
+            srm = mom[nw * nm + k * ns: nw * nm + (k + 1) * ns]
+            coef[w] = gradient_renormalisation(coef[w], mom[k * nm:(k + 1) * nm], srm, n_c)
+    coef = {w: tuple(cb(a) for a in ab) for w, ab in coef.items()}
+    fr = fr.with_fields(**{f"a{q}_{w}": coef[w][q] for w in scheme.weights for q in (0, 1)})
+
+    def common(I, J, M):
+        g = geo(I, J, M)
+        pv = dict(g=g, M=M, b_j=jnp.where(M, J["b"], 0.0),
+                  v_ij=jnp.where(M, I["v"] - J["v"], 0.0))
+        for w in scheme.weights:
+            pv[f"grad_{w}"] = KERNEL_GRADIENTS[w]((I[f"a0_{w}"], I[f"a1_{w}"]), g, n_c)
+        return pv
+
+    recon = opts.reconstruct != "off"
+    if recon:
+        def pass_grads(I, J, M):
+            """Cloud gradients of v, e, p: −Σ_j b_j (f_i − f_j) ∇_iW^R_ij."""
+            pv = common(I, J, M)
+            d = lambda k: jnp.where(M, I[k] - J[k], 0.0)
+            return tuple(divergence_term(pv["b_j"], q, pv["grad_b"])
+                         for q in (pv["v_ij"], d("e"), d("p")))
+
+        grads = fr.pass_(pass_grads, offs_pairs)
+    if n_c == 0:
+        div_v = -coef["b"][0] * mom[-1]
+    elif recon:
+        div_v = grads[0]
+    else:
+        def pass_div(I, J, M):
+            pv = common(I, J, M)
+            return divergence_term(pv["b_j"], pv["v_ij"], pv["grad_b"])
+
+        div_v = fr.pass_(pass_div, offs_pairs)
+    z = cb(zeta(h, c, div_v, params.g1, params.g2))
+    more = {"z": z}
+    if recon:
+        more.update({f"g{k}": cb(q) for k, q in zip("vep", grads)})
+    fr = fr.with_fields(**more)
+
+    def pass_rates(I, J, M):
+        pv = common(I, J, M)
+        pv.update(factor_inputs(I, J, M, params, opts))
+        return scheme.rate_terms(I, J, pv, params, opts)
+
+    sums = fr.pass_(pass_rates, offs_pairs)
+    drho, dv, de = scheme.finish(sums, f)
+    dh = -(h / rho) * drho
+    dv, drho, de, dh = pairs.to_clouds(dv, drho, de, dh)
+    return Rates(x=clouds.v, v=dv, rho=drho, e=de, h=dh)
+

@@ -1,0 +1,71 @@
+"""Write the golden outputs the engine is tested against (``tests/test_golden.py``).
+
+    python tests/golden/make_golden.py [--out tests/golden/golden.npz]
+
+Every shipped scene x method at dX = 1 mm, plus Sod720 (dX = 1/720) and the option sets the
+docs quote (kernel_h = 'h_ij' + same_material, and + reconstruct), each run to its t_end (or to
+its refused step). Stored: the final x, v, rho, e, h of every cloud, the step count and the
+status code, so a changed engine must reproduce the whole trajectory's end state.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+import pecm_jax as pj
+
+EXT = {"kernel_h": "h_ij", "heat_pairs": "same_material"}
+EXTR = {**EXT, "reconstruct": "van_leer"}
+
+
+def cases():
+    for name in pj.list_scenes():
+        for method in ("pecm", "rkpm"):
+            yield f"{name}/{method}/1mm", name, method, 1e-3, {}
+    yield "sod/pecm/720", "sod", "pecm", 1.0 / 720, {}
+    yield "sod/rkpm/720", "sod", "rkpm", 1.0 / 720, {}
+    yield "sod/pecm/720/ext", "sod", "pecm", 1.0 / 720, EXT
+    yield "noh/pecm/1mm/ext", "noh", "pecm", 1e-3, EXT
+    yield "model4/pecm/1mm/extr", "model4", "pecm", 1e-3, EXTR
+    yield "model3/pecm/1mm/n_c1", "model3", "pecm", 1e-3, {"n_c": 1}
+    yield "model1/rkpm/1mm/n_c1", "model1", "rkpm", 1e-3, {"n_c": 1}
+
+
+def run_case(name, method, dx, opts):
+    opts = dict(opts)
+    n_c = opts.pop("n_c", 0)
+    scene = pj.load_scene(name)
+    if n_c:
+        scene = scene.replace(n_c=n_c)
+    setup = pj.build(scene, method, dx=dx, options=opts or None)
+    res = pj.run(setup, on_error="return", progress=False)
+    c = res.clouds
+    return dict(x=np.asarray(c.x), v=np.asarray(c.v), rho=np.asarray(c.rho), e=np.asarray(c.e),
+                h=np.asarray(c.h), steps=np.asarray(res.steps), code=np.asarray(res.status["code"]),
+                t=np.asarray(res.t)), res
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", default=str(Path(__file__).with_name("golden.npz")))
+    args = ap.parse_args()
+    data, meta = {}, {}
+    for key, name, method, dx, opts in cases():
+        t0 = time.perf_counter()
+        arrays, res = run_case(name, method, dx, opts)
+        for k, a in arrays.items():
+            data[f"{key}:{k}"] = a
+        meta[key] = dict(scene=name, method=method, dx=dx, options=opts, steps=res.steps,
+                         status=res.status["name"], k_half=res.k_half, n=int(arrays["x"].size))
+        print(f"{key:28s} N={arrays['x'].size:5d} steps={res.steps:5d} {res.status['name']:>24s} "
+              f"k_half={res.k_half:3d} {time.perf_counter() - t0:6.1f} s", flush=True)
+    np.savez_compressed(args.out, **data)
+    Path(args.out).with_suffix(".json").write_text(json.dumps(meta, indent=1))
+
+
+if __name__ == "__main__":
+    main()
