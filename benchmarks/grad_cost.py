@@ -15,7 +15,7 @@ t_end far away so that every step is a real step (waves reach the boundary ghost
 runs; the cost of a step does not depend on the state). Runtime diagnostics are off in both
 (as in calibration). The forward is timed twice: as ``run`` traces it (unrolled pair columns,
 the two stages through a two-trip loop) and as calibration traces its gradient (vmapped pair
-loops, :func:`pecm_jax.calibrate.vmapped_pair_loops`, and ``Model.unroll_stages``); the ratio
+loops, ``Model.pair_loop='vmapped'``, and ``Model.unroll_stages``); the ratio
 is value_and_grad over the faster of the two forwards.
 """
 
@@ -56,18 +56,14 @@ def _case(n, steps, mode, repeats, block):
         return val
 
     if mode in ("vg", "fwd_cal"):   # traced as calibration traces it (see module docstring)
-        s.model = dataclasses.replace(s.model, unroll_stages=True)
+        s.model = dataclasses.replace(s.model, unroll_stages=True, pair_loop="vmapped")
     lp = C.log_params(s.params)
     if mode in ("vg", "vg_run"):
         fn = jax.jit(jax.value_and_grad(loss))
     else:
         fn = jax.jit(loss)
     t0 = time.perf_counter()
-    if mode in ("vg", "fwd_cal"):
-        with C.vmapped_pair_loops():
-            comp = fn.lower(lp).compile()
-    else:
-        comp = fn.lower(lp).compile()
+    comp = fn.lower(lp).compile()
     t_compile = time.perf_counter() - t0
     try:
         ma = comp.memory_analysis()

@@ -40,7 +40,6 @@ jitted ``value_and_grad`` per scene (compiled once, reused for every optimiser s
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import math
@@ -52,7 +51,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import scheme as _scheme
 from .integrate import Model, simulate
 from .metrics import FIELDS, errors_against
 from .run import _Bar as _RunBar
@@ -60,7 +58,7 @@ from .scheme import TABLE_III, Params, eos
 
 __all__ = ["DEFAULT_NAMES", "OPTIONAL_NAMES", "TrainScene", "Prepared", "CalibrationResult",
            "prepare", "final_state_loss", "make_loss", "compile_value_and_grad", "log_params",
-           "vmapped_pair_loops", "calibrate", "evaluate", "parse_scene", "resolve", "default_spacing",
+           "calibrate", "evaluate", "parse_scene", "resolve", "default_spacing",
            "save_params", "load_params", "add_cli"]
 
 DEFAULT_NAMES = ("alpha", "beta", "delta", "theta")
@@ -159,9 +157,10 @@ def prepare(spec: TrainScene | str, params: dict | None = None, *, block: int = 
                          f"initial parameters: {describe(res.status)}")
     # run() stored the capacity it needed. The loss runs without the runtime diagnostics (they
     # add ~40 % to the reverse-mode compile; a failed run shows as a non-finite loss or t < t_end
-    # instead) and with the two stages of a step traced one after the other (reverse mode ~5×
-    # faster than through the two-trip loop; same values).
-    model = dataclasses.replace(setup.model, check=False, unroll_stages=True)
+    # instead), with the two stages of a step traced one after the other and the window offsets
+    # summed by one vmapped body (reverse mode faster and a much shorter compile than through
+    # the two-trip loop and unrolled columns; same values to round-off).
+    model = dataclasses.replace(setup.model, check=False, unroll_stages=True, pair_loop="vmapped")
     n_steps = int(math.ceil(margin * res.steps / block)) * block
     real = np.asarray(setup.clouds.real)
     length = float(np.sum(np.asarray(setup.clouds.b)[real]))
@@ -195,20 +194,6 @@ def final_state_loss(clouds, mats, solution, t, scales: dict, length: float, *,
     return loss, per
 
 
-@contextlib.contextmanager
-def vmapped_pair_loops():
-    """While tracing inside this context, the rates sum their pair terms with a ``vmap`` over
-    the window offsets instead of unrolled columns (:func:`pecm_jax.scheme.pair_sum`). Same
-    values (to round-off); for reverse mode it compiles in ~25 s instead of ~100 s and runs
-    faster (measured on Model 1 at 2 mm, see docs/calibration.md). Only tracing is affected."""
-    old = _scheme.UNROLL_MAX_K_HALF
-    _scheme.UNROLL_MAX_K_HALF = 0
-    try:
-        yield
-    finally:
-        _scheme.UNROLL_MAX_K_HALF = old
-
-
 def _params_from_log(base: Params, logp: dict) -> Params:
     return dataclasses.replace(base, **{k: jnp.exp(v) for k, v in logp.items()})
 
@@ -235,14 +220,13 @@ def make_loss(prep: Prepared, base: Params | None = None, *, smooth: float = 1e-
 def compile_value_and_grad(prep: Prepared, logp: dict, *, smooth: float = 1e-4, fields=FIELDS):
     """The compiled ``value_and_grad`` (with aux) of :func:`make_loss` at the shapes of
     ``logp`` — compiled once, called with new parameter values every optimiser step."""
-    key = (prep.label, prep.spec, prep.n_steps, prep.block, prep.model.k_half, smooth,
+    key = (prep.label, prep.spec, prep.n_steps, prep.block, prep.model.capacity, smooth,
            tuple(fields), tuple(sorted(logp)), tuple(sorted(prep.setup.params.to_dict().items())),
            prep.setup.clouds.n)
     if key not in _COMPILED:
         fn = jax.jit(jax.value_and_grad(make_loss(prep, smooth=smooth, fields=fields),
                                         has_aux=True))
-        with vmapped_pair_loops():
-            _COMPILED[key] = fn.lower(logp).compile()
+        _COMPILED[key] = fn.lower(logp).compile()
     return _COMPILED[key]
 
 

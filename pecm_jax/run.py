@@ -1,10 +1,13 @@
 """The driver: chunked jitted runs with a progress bar, overflow reallocation, snapshots, status.
 
 :func:`run` advances a :class:`~pecm_jax.scene.Setup` to t_end in chunks of jitted
-``lax.scan`` blocks (:func:`pecm_jax.integrate.advance`). Between chunks it advances the
-progress bar and reads the status: on neighbour overflow it doubles the capacity and reruns the
-chunk from its start (pairs are never dropped; after ``max_reallocations`` it stops like any
-other refused step); on any other refused step it raises
+``lax.scan`` blocks (:func:`pecm_jax.integrate.advance`). Before the first chunk it allocates
+room for the extra pairs of the initial state (:func:`pecm_jax.neighbours.allocate`). Between
+chunks it advances the progress bar and reads the status: on neighbour overflow it grows the
+extra-pair capacity to what the refused step needed, with headroom, and reruns the chunk from
+its start (pairs are never dropped; after ``max_reallocations``, or past the memory bound
+:data:`pecm_jax.neighbours.MAX_EXTRA`, it stops like any other refused step); on any other
+refused step it raises
 :class:`SimulationError` (``on_error='raise'``, default) or returns the result with the status
 and the last good state (``on_error='return'``).
 """
@@ -24,6 +27,8 @@ import numpy as np
 
 from .integrate import (OK, OVERFLOW, QUANTITY_NAMES, STATUS_NAMES, Carry, advance, init_carry,
                         stable_dt)
+from .kernels import get_kernel
+from .neighbours import MAX_EXTRA, allocate
 from .scheme import eos
 from .state import Clouds
 
@@ -51,6 +56,8 @@ class Result:
     compile_time: float
     snapshots: dict | None = None
     k_half: int = 0
+    n_extra: int = 0
+    reallocations: int = 0
 
     @property
     def ok(self) -> bool:
@@ -80,6 +87,30 @@ def estimate_steps(setup) -> int:
     _, c = eos(setup.clouds, setup.model.mats)
     dt = float(stable_dt(setup.clouds, c, setup.params.tau))
     return max(1, int(math.ceil(float(setup.model.t_end) / dt)))
+
+
+def initial_capacity(model, clouds):
+    """``model`` with room for the extra pairs of ``clouds`` (never less than it had)."""
+    cap = allocate(clouds.x, clouds.h, clouds.active, model.k_half,
+                   get_kernel(model.opts.kernel).support, model.opts.kernel_h,
+                   minimum=model.n_extra)
+    return dataclasses.replace(model, n_extra=cap.n_extra)
+
+
+def reallocate(model, status):
+    """``model`` grown to the extra pairs a refused step needed (``status.value``), or None when
+    that is past the memory bound :data:`~pecm_jax.neighbours.MAX_EXTRA`."""
+    grown = model.reallocated(int(float(status.value)))
+    return grown if grown.n_extra <= MAX_EXTRA else None
+
+
+def overflow_text(model, rep, realloc) -> str:
+    """What an overflow report adds: the pairs needed against the capacity."""
+    need = int(rep.get("value", 0))
+    why = (f"more than the memory bound of {MAX_EXTRA}" if model.capacity.grown(need).n_extra
+           > MAX_EXTRA else f"after {realloc} reallocations")
+    return (f": the step needs {need} pairs beyond the window of k_half = {model.k_half}, "
+            f"capacity {model.n_extra} ({why})")
 
 
 def status_report(status, clouds: Clouds | None = None, method: str = "") -> dict:
@@ -135,7 +166,7 @@ class _Bar:
 
 def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, block: int = 50,
         max_steps: int | None = None, progress: bool | None = None, on_error: str = "raise",
-        max_reallocations: int = 5) -> Result:
+        max_reallocations: int = 8, allocate: bool = True) -> Result:
     """Run ``setup`` to its t_end.
 
     **Arguments:**
@@ -147,6 +178,9 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
     - ``progress``: show a bar (default: when stderr is a terminal).
     - ``on_error``: ``'raise'`` a :class:`SimulationError`, or ``'return'`` the result with its
       status and last good state.
+    - ``max_reallocations``: how often the extra-pair capacity may grow during the run.
+    - ``allocate``: size the extra-pair capacity from the initial state before the first chunk
+      (else start from ``setup.model.n_extra`` as it is).
     """
     if on_error not in ("raise", "return"):
         raise ValueError(f"on_error must be 'raise' or 'return', got {on_error!r}")
@@ -165,7 +199,8 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
     if snapshot_every:
         block = snapshot_every
     n_blocks = max(1, chunk_steps // block)
-    model, params = setup.model, setup.params
+    model = initial_capacity(setup.model, setup.clouds) if allocate else setup.model
+    params = setup.params
     carry = init_carry(setup.clouds)
     snaps = [] if snapshot_every else None
     if snaps is not None:
@@ -177,7 +212,7 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
     realloc = 0
     wall0 = time.perf_counter()
     while True:
-        key = (model.k_half, n_blocks, block, bool(snapshot_every))
+        key = (model.k_half, model.n_extra, n_blocks, block, bool(snapshot_every))
         if key not in compiled:
             tc = time.perf_counter()
             compiled[key] = _CHUNK.lower(carry, model, params, n_blocks, block,
@@ -186,9 +221,11 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
         new, out = compiled[key](carry, model, params)
         code = int(new.status.code)
         if code == OVERFLOW and realloc < max_reallocations:
-            realloc += 1
-            model = dataclasses.replace(model, k_half=2 * model.k_half)
-            continue
+            grown = reallocate(model, new.status)
+            if grown is not None:
+                realloc += 1
+                model = grown
+                continue
         carry = new  # on a refused step: the state just before it
         if snaps is not None:
             steps_arr = np.asarray(out[2])
@@ -210,7 +247,7 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
     rep = status_report(carry.status, carry.clouds, model.opts.method)
     t, steps = float(carry.t), int(carry.step)
     if rep["code"] == OVERFLOW:
-        rep["name"] += f" (capacity k_half = {model.k_half} after {realloc} reallocations)"
+        rep["name"] += overflow_text(model, rep, realloc)
     elif rep["code"] == OK and t < t_end:
         rep = {"code": -1, "name": f"step limit {max_steps} reached at t = {t:.6g} < t_end",
                "step": steps, "time": t, "cloud": -1, "quantity": "dt", "value": 0.0,
@@ -223,7 +260,8 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
             snapshot_dict[k] = np.stack([np.asarray(getattr(s[0], k)) for s in snaps])
     setup.model = model
     res = Result(setup=setup, clouds=carry.clouds, t=t, steps=steps, status=rep, wall_time=wall,
-                 compile_time=compile_time, snapshots=snapshot_dict, k_half=model.k_half)
+                 compile_time=compile_time, snapshots=snapshot_dict, k_half=model.k_half,
+                 n_extra=model.n_extra, reallocations=realloc)
     if rep["code"] != OK and on_error == "raise":
         raise SimulationError(describe(rep), rep)
     return res

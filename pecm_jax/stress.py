@@ -194,8 +194,8 @@ def run_one(setup, max_steps: int, chunk_steps: int = 100, block: int = 25,
     """Advance ``setup`` to t_end like :func:`pecm_jax.run` (chunks, overflow reallocation,
     status), but through the shared jitted chunk, so that cases of one shape compile once.
     Returns (clouds, t, steps, status report)."""
-    from .run import _CHUNK, status_report
-    model, params = setup.model, setup.params
+    from .run import _CHUNK, initial_capacity, reallocate, status_report
+    model, params = initial_capacity(setup.model, setup.clouds), setup.params
     n_blocks = max(1, chunk_steps // block)
     carry = init_carry(setup.clouds)
     t_end = float(model.t_end)
@@ -203,9 +203,10 @@ def run_one(setup, max_steps: int, chunk_steps: int = 100, block: int = 25,
     while True:
         new, _ = _CHUNK(carry, model, params, n_blocks, block, False)
         code = int(new.status.code)
-        if code == OVERFLOW and realloc < max_reallocations:
+        grown = reallocate(model, new.status) if code == OVERFLOW else None
+        if grown is not None and realloc < max_reallocations:
             realloc += 1
-            model = dataclasses.replace(model, k_half=2 * model.k_half)
+            model = grown
             continue
         carry = new
         t, steps = float(carry.t), int(carry.step)
@@ -216,7 +217,7 @@ def run_one(setup, max_steps: int, chunk_steps: int = 100, block: int = 25,
         rep = {"code": -1, "name": f"step limit {max_steps} reached at t = {t:.6g} < t_end",
                "step": steps, "time": t, "cloud": -1, "quantity": "dt", "value": 0.0,
                "method": model.opts.method}
-    rep["k_half"] = model.k_half
+    rep["k_half"], rep["n_extra"] = model.k_half, model.n_extra
     return carry.clouds, t, steps, rep
 
 

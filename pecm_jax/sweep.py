@@ -52,7 +52,7 @@ import numpy as np
 
 from .integrate import OK, OVERFLOW, advance, init_carry
 from .metrics import FIELDS, errors
-from .run import Result, _Bar, estimate_steps, status_report
+from .run import Result, _Bar, estimate_steps, initial_capacity, status_report
 
 __all__ = ["sweep", "SweepResult", "init_distributed", "stack_setups", "resolution_setups", "member_errors",
            "observed_order", "plot_order", "order_table", "add_cli"]
@@ -100,10 +100,12 @@ def _check_compatible(setups):
             raise ValueError("sweep: members have material tables of different sizes")
 
 
-def stack_setups(setups, pad_to: int | None = None, k_half: int | None = None):
+def stack_setups(setups, pad_to: int | None = None, k_half: int | None = None,
+                 allocate: bool = True):
     """Stacked ``(clouds, model, params)`` of ``setups`` (leading batch axis), every member padded
-    with inactive clouds to ``pad_to`` (default: the largest count) and given the shared capacity
-    ``k_half`` (default: the largest)."""
+    with inactive clouds to ``pad_to`` (default: the largest count) and given the shared capacity:
+    window ``k_half`` (default: the largest) and room for the extra pairs of every member's
+    initial state (with ``allocate``; else the largest ``model.n_extra``)."""
     setups = list(setups)
     if not setups:
         raise ValueError("sweep: no members")
@@ -116,6 +118,9 @@ def stack_setups(setups, pad_to: int | None = None, k_half: int | None = None):
     kh = k_half if k_half is not None else max(s.model.k_half for s in setups)
     clouds = [s.clouds.pad_to(n) for s in setups]
     models = [dataclasses.replace(s.model, k_half=kh) for s in setups]
+    n_extra = max((initial_capacity(m, c) if allocate else m).n_extra
+                  for m, c in zip(models, clouds))
+    models = [dataclasses.replace(m, n_extra=n_extra) for m in models]
     stack = lambda *a: jnp.stack(a)
     return (jax.tree_util.tree_map(stack, *clouds), jax.tree_util.tree_map(stack, *models),
             jax.tree_util.tree_map(stack, *[s.params for s in setups]))
@@ -187,8 +192,8 @@ def init_distributed(coordinator: str, num_processes: int, process_id: int, *,
 
 
 def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None = None,
-          max_steps: int | None = None, progress: bool | None = None, max_reallocations: int = 5,
-          label: str = "sweep") -> SweepResult:
+          max_steps: int | None = None, progress: bool | None = None, max_reallocations: int = 8,
+          label: str = "sweep", allocate: bool = True) -> SweepResult:
     """Run the :class:`~pecm_jax.scene.Setup` s in ``setups`` together in one vmapped program.
 
     The members must share the scheme options (method, n_c, …), ``check`` and the precision;
@@ -199,6 +204,8 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
 
     ``shard``: split the batch axis over all devices (default: if more than one is visible).
     ``max_steps``: per-member step limit (default 100 × its initial-step estimate + 100).
+    ``allocate``: size the shared extra-pair capacity from the members' initial states (else
+    the members' own ``model.n_extra``, the largest, is used as it is).
     """
     setups = list(setups)
     nm = len(setups)
@@ -216,7 +223,7 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
     n_dev = n_dev_avail if shard else 1
     n_batch = -(-nm // n_dev) * n_dev
     members = setups + [setups[-1]] * (n_batch - nm)     # copies, dropped at the end
-    clouds, model, params = stack_setups(members)
+    clouds, model, params = stack_setups(members, allocate=allocate)
     n_orig = [int(np.asarray(s.clouds.active).sum()) for s in setups]
     est = [estimate_steps(s) for s in setups]
     limit = max_steps or (100 * max(est) + 100)
@@ -238,8 +245,9 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
         new = _COMPILED[key](carry, model, params)
         codes = _fetch(new.status.code)
         if np.any(codes == OVERFLOW) and realloc < max_reallocations:
+            need = int(np.max(np.where(codes == OVERFLOW, _fetch(new.status.value), 0)))
             realloc += 1
-            model = dataclasses.replace(model, k_half=2 * model.k_half)
+            model = model.reallocated(need)
             continue
         carry = new
         steps_run += n_blocks * block
@@ -262,13 +270,13 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
         ti, si = float(host.t[i]), int(host.step[i])
         te = float(s.model.t_end)
         if rep["code"] == OVERFLOW:
-            rep["name"] += f" (capacity k_half = {model.k_half} after {realloc} reallocations)"
+            rep["name"] += f" (capacity {model.n_extra} extra pairs after {realloc} reallocations)"
         elif rep["code"] == OK and ti < te:
             rep = {"code": -1, "name": f"step limit {limit} reached at t = {ti:.6g} < t_end",
                    "step": si, "time": ti, "cloud": -1, "quantity": "dt", "value": 0.0,
                    "method": s.model.opts.method}
         msetup = copy.copy(s)      # keeps extra attributes (e.g. a smooth scene's exact solution)
-        msetup.model = dataclasses.replace(s.model, k_half=model.k_half)
+        msetup.model = dataclasses.replace(s.model, k_half=model.k_half, n_extra=model.n_extra)
         results.append(Result(setup=msetup, clouds=cl, t=ti, steps=si, status=rep,
                               wall_time=wall, compile_time=compile_time, k_half=model.k_half))
     return SweepResult(results=results, wall_time=wall, compile_time=compile_time,

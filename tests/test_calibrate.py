@@ -1,6 +1,7 @@
 """Gradient calibration: reverse mode against central differences and forward mode, the optax
 loop, the CLI and its parameter file, and the notebook (reduced size)."""
 
+import dataclasses
 import json
 import math
 import os
@@ -35,8 +36,7 @@ def test_reverse_mode_matches_central_differences_and_forward_mode(small):
     (val, aux), grad = C.compile_value_and_grad(prep, lp)(lp)
     assert bool(aux["ok"]) and float(aux["t"]) == pytest.approx(float(prep.model.t_end))
     f = C.make_loss(prep)
-    with C.vmapped_pair_loops():
-        jvp = jax.jit(lambda l, t: jax.jvp(lambda q: f(q)[0], (l,), (t,))).lower(lp, lp).compile()
+    jvp = jax.jit(lambda l, t: jax.jvp(lambda q: f(q)[0], (l,), (t,))).lower(lp, lp).compile()
     # the primal of jvp is the forward loss: it serves the finite differences too
     assert float(jvp(lp, lp)[0]) == pytest.approx(float(val), rel=1e-12)
     for name in C.DEFAULT_NAMES:
@@ -61,11 +61,12 @@ def test_unrolled_columns_give_the_same_gradient_in_both_modes(small):
     the custom_jvp rules of :func:`pecm_jax.neighbours.cotangent_barrier` and the static column),
     reverse and forward mode agree with each other and with the vmapped path calibration uses."""
     prep = small
+    assert prep.model.pair_loop == "vmapped"
+    unr = dataclasses.replace(prep, model=dataclasses.replace(prep.model, pair_loop="unrolled"))
     lp = C.log_params(prep.setup.params)
-    f = lambda q: C.make_loss(prep)(q)[0]
+    f = lambda q: C.make_loss(unr)(q)[0]
     g_unr = jax.jit(jax.grad(f))(lp)
-    with C.vmapped_pair_loops():
-        g_vm = jax.jit(jax.grad(f)).lower(lp).compile()(lp)
+    g_vm = jax.jit(jax.grad(lambda q: C.make_loss(prep)(q)[0]))(lp)
     tangent = {k: jnp.asarray(1.0 if k == "beta" else 0.0) for k in lp}
     t_unr = float(jax.jit(lambda l: jax.jvp(f, (l,), (tangent,))[1])(lp))
     assert abs(t_unr - float(g_unr["beta"])) <= 1e-10 * abs(float(g_unr["beta"]))

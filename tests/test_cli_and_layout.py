@@ -9,7 +9,9 @@ import pytest
 import pecm_jax as pj
 from pecm_jax.cli import main
 from pecm_jax.kernels import CubicSpline
-from pecm_jax.scheme import correction_coefficients, corrected_gradient, pair_geometry
+from pecm_jax.engine import Frame, pair_geometry
+from pecm_jax.neighbours import Capacity
+from pecm_jax.scheme import correction_coefficients, corrected_gradient, moments
 
 
 def test_cli_scenes_exact_and_run(tmp_path, capsys):
@@ -78,26 +80,32 @@ def test_padding_clouds_take_no_part():
 @pytest.mark.parametrize("weight", ["b", "m"])
 def test_linear_correction_reproduces_constants_and_linears(weight):
     """n_c = 1 (eqs. 9–10 / 17–18): Σ ω_j C_ij W_ij = 1 and Σ ω_j C_ij W_ij r_ij = 0 on a
-    disordered cloud set with varying masses."""
-    from pecm_jax.neighbours import padded
-    from pecm_jax.scheme import _Frame, moments
+    disordered cloud set with varying masses, summed by the engine over a window of 2 and the
+    extra pairs beyond it."""
     rng = np.random.default_rng(3)
-    n, kh = 40, 6
+    n = 40
     x = jnp.asarray(np.cumsum(rng.uniform(0.6, 1.4, n)) * 1e-3)
     h = jnp.full(n, 1.6e-3)
     om = jnp.asarray(rng.uniform(1.0, 20.0, n) / (rng.uniform(1.0, 5.0, n) if weight == "b" else 1))
-    pairs = pj.find_pairs(x, h, jnp.ones(n, bool), kh)
-    fr = _Frame(n=n, kh=kh, mask=pairs.mask, cols={"x": padded(x, kh), "w": padded(om, kh)})
-    geos = [pair_geometry(x, h, fr, o, CubicSpline()) for o in pairs.offsets]
-    wj = [jnp.where(g.mask, fr.col("w", o), 0.0) for g, o in zip(geos, pairs.offsets)]
-    mom = [sum(t) for t in zip(*(moments(w, g, 1) for w, g in zip(wj, geos)))]
+    pairs = pj.find_pairs(x, h, jnp.ones(n, bool), Capacity(2, 256))
+    assert not bool(pairs.overflow) and int(pairs.need) > 0      # the extra pairs are used
+    fr = Frame(pairs, {"x": x, "h": h, "w": om}, unrolled=True)
+    geo = lambda I, J, M: pair_geometry(I, J, M, CubicSpline())
+    mom = fr.pass_(lambda I, J, M: moments(jnp.where(M, J["w"], 0.0), geo(I, J, M), 1),
+                   pairs.offsets)
     a0, a1 = correction_coefficients(mom, 1)
-    s0 = sum(w * (a0 + a1 * g.r) * g.w for w, g in zip(wj, geos))
-    s1 = sum(w * (a0 + a1 * g.r) * g.w * g.r for w, g in zip(wj, geos))
+    fr = fr.with_fields(a0=a0, a1=a1)
+
+    def sums(I, J, M):
+        g = geo(I, J, M)
+        c = jnp.where(M, J["w"], 0.0) * (I["a0"] + I["a1"] * g.r) * g.w
+        grad = corrected_gradient(I["a0"], I["a1"], g, 1)
+        return c, c * g.r, jnp.where(jnp.isfinite(grad), 0.0, 1.0)
+
+    s0, s1, bad = fr.pass_(sums, pairs.offsets)
     np.testing.assert_allclose(np.asarray(s0), 1.0, rtol=1e-12)
     assert np.max(np.abs(np.asarray(s1))) < 1e-15
-    grads = [corrected_gradient(a0, a1, g, 1) for g in geos]
-    assert all(np.all(np.isfinite(np.asarray(gr))) for gr in grads)
+    assert float(jnp.sum(bad)) == 0.0
 
 
 def test_n_c_1_runs_model1():

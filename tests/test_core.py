@@ -1,6 +1,7 @@
 """Core solver: paper-model physics, consistency, determinism, and the failure paths."""
 
 import dataclasses
+import importlib
 
 import jax
 import jax.numpy as jnp
@@ -126,36 +127,28 @@ def test_float32_run_close_to_float64():
     assert rel < 1e-3
 
 
-def test_neighbour_overflow_reallocates_or_raises():
+def test_neighbour_overflow_reallocates_or_raises(monkeypatch):
+    run_module = importlib.import_module("pecm_jax.run")   # the module (pj.run is the function)
     sc = pj.load_scene("model1")
     ref = pj.run(pj.build(sc, "pecm", dx=2e-3))
-    # Too small a capacity: the driver doubles it and reruns; the result is the same.
+    # A window of one slot: every other pair goes to the extra list; the same result up to the
+    # order of summation.
     small = pj.run(pj.build(sc, "pecm", dx=2e-3, k_half=1))
-    assert small.k_half > 1
-    np.testing.assert_array_equal(np.asarray(small.clouds.rho), np.asarray(ref.clouds.rho))
-    # Not allowed to reallocate: a clear error, never a silently dropped pair.
-    with pytest.raises(pj.SimulationError, match="neighbour overflow"):
-        pj.run(pj.build(sc, "pecm", dx=2e-3, k_half=1), max_reallocations=0)
-
-
-def test_find_pairs_matches_brute_force():
-    rng = np.random.default_rng(1)
-    n = 60
-    x = np.sort(rng.uniform(0, 1, n))
-    rng.shuffle(x)
-    h = rng.uniform(0.01, 0.03, n)
-    active = np.ones(n, bool)
-    active[-5:] = False
-    pairs = pj.find_pairs(jnp.asarray(x), jnp.asarray(h), jnp.asarray(active), 12)
-    assert not bool(pairs.overflow)
-    idx, mask = np.asarray(pairs.idx), np.asarray(pairs.cloud_mask)
-    assert idx.shape == mask.shape == (n, 25)
-    for i in range(n):
-        got = set(idx[i][mask[i]].tolist())
-        want = {j for j in range(n) if active[i] and active[j] and abs(x[i] - x[j]) < 2 * h[i]}
-        assert got == want
-    tiny = pj.find_pairs(jnp.asarray(x), jnp.asarray(h), jnp.asarray(active), 1)
-    assert bool(tiny.overflow)
+    assert small.k_half == 1 and ref.k_half == 3
+    np.testing.assert_allclose(np.asarray(small.clouds.rho), np.asarray(ref.clouds.rho),
+                               rtol=1e-13)
+    # RKPM's smoothing lengths grow on Model 3: the pair count outgrows the first allocation,
+    # and the driver reallocates (to what the refused step needed, with headroom) and reruns.
+    grown = pj.run(pj.build(pj.load_scene("model3"), "rkpm", dx=2e-3))
+    assert grown.ok and grown.reallocations >= 1 and grown.n_extra > 64
+    # Not allowed to reallocate: a clear error naming the need and the capacity, never a
+    # silently dropped pair.
+    with pytest.raises(pj.SimulationError, match=r"neighbour overflow.*needs \d+ pairs.*capacity"):
+        pj.run(pj.build(pj.load_scene("model3"), "rkpm", dx=2e-3), max_reallocations=0)
+    # A capacity past the memory bound: the same error, saying so.
+    monkeypatch.setattr(run_module, "MAX_EXTRA", 128)
+    with pytest.raises(pj.SimulationError, match="memory bound of 128"):
+        pj.run(pj.build(pj.load_scene("model3"), "rkpm", dx=2e-3))
 
 
 def test_kernel_normalised_and_gradient_consistent():

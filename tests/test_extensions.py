@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import pecm_jax as pj
+from pecm_jax.neighbours import pair_list
 from pecm_jax.metrics import errors_against
 
 EXT = {"kernel_h": "h_ij", "heat_pairs": "same_material"}
@@ -20,10 +21,12 @@ def test_symmetric_pairs_match_brute_force():
     h = rng.uniform(0.005, 0.04, n)          # an 8x spread of smoothing lengths
     active = np.ones(n, bool)
     active[:3] = False
-    pairs = pj.find_pairs(jnp.asarray(x), jnp.asarray(h), jnp.asarray(active), 16, kernel_h="h_ij")
+    pairs = pj.find_pairs(jnp.asarray(x), jnp.asarray(h), jnp.asarray(active),
+                          pj.Capacity(3, 512), kernel_h="h_ij")
     assert not bool(pairs.overflow)
-    idx, mask = np.asarray(pairs.idx), np.asarray(pairs.cloud_mask)
-    got = [set(idx[i][mask[i]].tolist()) for i in range(n)]
+    got = [set() for _ in range(n)]
+    for i, j in zip(*pair_list(pairs)):      # the self pairs included, as in `want`
+        got[i].add(int(j))
     for i in range(n):
         want = {j for j in range(n)
                 if active[i] and active[j] and abs(x[i] - x[j]) < (h[i] + h[j])}

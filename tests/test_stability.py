@@ -119,9 +119,9 @@ def test_driver_reports_step_time_cloud_district_and_quantity(case, code, quanti
 
 
 # The reduced matrix: corners and the middle of the full one (benchmarks/stress.py), at 30
-# clouds per district. To keep the compiled programs few, PECM may widen its neighbour window
-# once (k_half 4 -> 8) and RKPM not at all: a wider need stops with the neighbour-overflow
-# diagnostic (pairs are never dropped).
+# clouds per district. To keep the compiled programs few, PECM may grow its extra-pair capacity
+# once and RKPM not at all: a larger need stops with the neighbour-overflow diagnostic (pairs
+# are never dropped).
 REDUCED = [S.Case("ideal", 1.0, 1e2, 0.0), S.Case("stiffened", 1e8, 1e10, -2e4),
            S.Case("stiffened", 1e5, 1e4, 1e3), S.Case("ideal", 1e8, math.inf, 2e4),
            S.Case("ideal", 1e5, 1e10, -5e3)]
@@ -133,12 +133,13 @@ def reduced():
                            max_reallocations=r) for m, r in (("pecm", 1), ("rkpm", 0))}
 
 
-def test_reduced_matrix_neighbour_overflow_stops_the_run(reduced):
-    """A 1e5 density jump with a 1e10 pressure ratio: the heavy gas expands ~1e5-fold, its
-    smoothing lengths grow with it and PECM needs a window wider than k_half = 8."""
+def test_reduced_matrix_far_pairs_go_to_the_extra_list(reduced):
+    """A 1e5 density jump with a 1e10 pressure ratio: the heavy gas expands ~1e5-fold and its
+    smoothing lengths grow with it. With the window alone (k_half 4 -> 8) it stopped on a
+    neighbour overflow; the extra-pair list takes the far pairs and the run completes,
+    accurately (the overflow path is tested in test_core)."""
     o = reduced["pecm"][4]
-    assert o.cls == "stopped" and o.status["code"] == I.OVERFLOW
-    assert o.status["quantity"] == "pairs" and o.status["k_half"] == 8 and o.t < o.t_end
+    assert o.cls == "accurate" and o.status["code"] == I.OK and o.t == o.t_end
 
 
 def test_reduced_matrix_has_no_silent_failure(reduced):

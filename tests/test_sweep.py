@@ -32,10 +32,10 @@ def _short_model1():
 def test_vmapped_sweep_of_four_resolutions_equals_four_separate_runs():
     sc = _short_model1()
     dxs = [4e-3, 3e-3, 2e-3, 1.5e-3]
-    # capacity too small on purpose: the batch must reallocate (double k_half) and rerun
+    # a window narrower than the lattice needs: the batch sums the rest as extra pairs
     setups = resolution_setups(sc, "pecm", dxs, k_half=2)
     res = sweep(setups, progress=False, shard=False)
-    assert res.reallocations >= 1 and res.k_half >= 3
+    assert res.k_half == 2
     assert len(res) == 4 and res.ok
     steps = []
     for dx, s, r in zip(dxs, setups, res):
@@ -56,6 +56,22 @@ def test_vmapped_sweep_of_four_resolutions_equals_four_separate_runs():
     e_sweep = member_errors(res[0])
     e_ref = member_errors(run(build(sc, "pecm", dx=dxs[0]), progress=False))
     assert e_sweep["rho"]["all"]["L1"] == pytest.approx(e_ref["rho"]["all"]["L1"], rel=1e-10)
+
+
+def test_sweep_reallocates_the_extra_pairs_for_the_whole_batch():
+    """RKPM's smoothing lengths grow on Model 3, so its pairs outgrow the first allocation: the
+    batch grows its shared capacity to the largest member's need and reruns the chunk; every
+    member equals its separate run."""
+    dxs = [4e-3, 2e-3]
+    res = sweep(resolution_setups("model3", "rkpm", dxs), progress=False, shard=False)
+    assert res.reallocations >= 1 and res.ok
+    for dx, r in zip(dxs, res):
+        ref = run(build(load_scene("model3"), "rkpm", dx=dx), progress=False)
+        assert r.steps == ref.steps
+        a, b = r.fields(), ref.fields()
+        for k in FIELDS:
+            np.testing.assert_allclose(a[k], b[k], rtol=0, atol=1e-12 * np.abs(b[k]).max(),
+                                       err_msg=k)
 
 
 def test_stacking_pads_with_inactive_clouds_and_checks_members():
@@ -108,7 +124,7 @@ def test_sharded_sweep_over_four_host_devices_matches_unsharded():
 
 
 _MULTIPROCESS_SCRIPT = textwrap.dedent("""
-    import json, sys, numpy as np
+    import dataclasses, json, sys, numpy as np
     import pecm_jax
     from pecm_jax.sweep import init_distributed, sweep, resolution_setups
     pid, port, out = int(sys.argv[1]), sys.argv[2], sys.argv[3]
@@ -116,9 +132,12 @@ _MULTIPROCESS_SCRIPT = textwrap.dedent("""
     import jax
     from pecm_jax.scene import load_scene
     sc = load_scene("model1").replace(t_end=5e-7)
-    # 3 members on 2 processes x 2 devices; capacity too small on purpose (must reallocate)
+    # 3 members on 2 processes x 2 devices; no room for the extra pairs of a window of 2 at
+    # the start, on purpose (the batch must reallocate)
     setups = resolution_setups(sc, "pecm", [4e-3, 3e-3, 2e-3], k_half=2)
-    a = sweep(setups, progress=False)
+    for s in setups:
+        s.model = dataclasses.replace(s.model, n_extra=0)
+    a = sweep(setups, progress=False, allocate=False)
     rep = {"pid": pid, "processes": jax.process_count(), "devices": len(jax.devices()),
            "local": jax.local_device_count(), "n_devices": a.n_devices, "ok": a.ok,
            "realloc": a.reallocations, "steps": [r.steps for r in a],

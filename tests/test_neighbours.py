@@ -1,0 +1,91 @@
+"""The neighbour search against brute force: no pair is missed or dropped, for either kernel_h,
+on adversarial smoothing lengths and on mid-run states of every shipped scene."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import pecm_jax as pj
+from pecm_jax.neighbours import Capacity, find_pairs, pair_list
+
+
+def brute(x, h, active, support, kernel_h):
+    """Every directed pair (i, j), i ≠ j, both active, |x_i − x_j| < support·h (all N² tested)."""
+    hi, hj = h[:, None], h[None, :]
+    rad = support * hi if kernel_h == "h_i" else 0.5 * support * (hi + hj)
+    ok = (np.abs(x[:, None] - x[None, :]) < rad) & active[:, None] & active[None, :]
+    np.fill_diagonal(ok, False)
+    return {(int(i), int(j)) for i, j in zip(*np.nonzero(ok))}
+
+
+def found(x, h, active, cap, support=2.0, kernel_h="h_i"):
+    pairs = find_pairs(jnp.asarray(x), jnp.asarray(h), jnp.asarray(active), cap, support, kernel_h)
+    i, j = pair_list(pairs)
+    got = {(int(a), int(b)) for a, b in zip(i, j) if a != b}
+    assert len(got) == int(np.sum(i != j)), "a pair was listed twice"
+    return pairs, got
+
+
+@pytest.mark.parametrize("kernel_h", ["h_i", "h_ij"])
+def test_adversarial_smoothing_lengths(kernel_h):
+    # two clouds with a large h at the ends of a row of clouds with a small one: the far pair
+    # (0, 3) exists under both tests, beyond any window probe at k_half + 1
+    x = np.array([0.0, 1.0, 2.0, 3.0])
+    h = np.array([1.6, 0.01, 0.01, 1.6])
+    act = np.ones(4, bool)
+    pairs, got = found(x, h, act, Capacity(1, 8), kernel_h=kernel_h)
+    assert not bool(pairs.overflow)
+    assert got == brute(x, h, act, 2.0, kernel_h)
+    assert (0, 3) in got and (3, 0) in got
+    # with no room for extra pairs, the overflow is raised and counts what is needed
+    pairs, _ = found(x, h, act, Capacity(1, 0), kernel_h=kernel_h)
+    assert bool(pairs.overflow) and int(pairs.need) >= 1
+
+
+@pytest.mark.parametrize("kernel_h", ["h_i", "h_ij"])
+@pytest.mark.parametrize("support", [2.0, 3.0])
+def test_random_clouds_and_spread_of_h(kernel_h, support):
+    rng = np.random.default_rng(3)
+    n = 80
+    x = np.sort(rng.uniform(0, 1, n))
+    rng.shuffle(x)                         # not in order: the sort path
+    h = np.exp(rng.uniform(np.log(0.002), np.log(0.06), n))   # a 30x spread
+    act = np.ones(n, bool)
+    act[-6:] = False
+    want = brute(x, h, act, support, kernel_h)
+    pairs, got = found(x, h, act, Capacity(2, 2048), support, kernel_h)
+    assert not bool(pairs.overflow)
+    assert got == want
+    # too small an extra capacity: overflow, with the count that would fit them all
+    small, _ = found(x, h, act, Capacity(2, 16), support, kernel_h)
+    assert bool(small.overflow)
+    fits, got2 = found(x, h, act, Capacity(2, int(small.need)), support, kernel_h)
+    assert not bool(fits.overflow) and got2 == want
+
+
+def test_window_only_capacity_overflows():
+    rng = np.random.default_rng(1)
+    x = rng.uniform(0, 1, 60)
+    h = rng.uniform(0.01, 0.03, 60)
+    act = np.ones(60, bool)
+    pairs, got = found(x, h, act, 12)
+    assert not bool(pairs.overflow) and got == brute(x, h, act, 2.0, "h_i")
+    assert bool(found(x, h, act, 1)[0].overflow)
+
+
+MID_RUN = [(n, "pecm") for n in pj.list_scenes()] + [("model3", "rkpm"), ("sod", "rkpm")]
+
+
+@pytest.mark.parametrize("name,method", MID_RUN)
+def test_mid_run_states_of_every_scene(name, method, paper_scenes):
+    """After 60 steps (RKPM's smoothing lengths have grown on Model 3 and Sod)."""
+    s = pj.build(paper_scenes[name], method, dx=4e-3 if name != "sod" else 1 / 180)
+    model = s.model.reallocated(4096)
+    carry = jax.jit(pj.simulate, static_argnames=("n_steps", "block"))(
+        s.clouds, model, s.params, n_steps=60, block=20)
+    c = carry.clouds
+    x, h, act = (np.asarray(a) for a in (c.x, c.h, c.active))
+    for kernel_h in ("h_i", "h_ij"):
+        pairs, got = found(x, h, act, model.capacity, 2.0, kernel_h)
+        assert not bool(pairs.overflow)
+        assert got == brute(x, h, act, 2.0, kernel_h)
