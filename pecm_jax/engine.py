@@ -87,15 +87,22 @@ def psum(columns):
 
 
 class Frame:
-    """Per-cloud fields in the sorted frame of ``pairs``, and the pair passes over them."""
+    """Per-cloud fields in the sorted frame of ``pairs``, and the pair passes over them.
 
-    def __init__(self, pairs: Pairs, fields: dict, unrolled: bool):
-        self.pairs, self.fields, self.unrolled = pairs, dict(fields), unrolled
+    ``loop``: how the window offsets are traced — ``'unrolled'`` (one fused vector loop per
+    offset, summed in a fixed order) or ``'vmapped'`` (one vmapped body over the offsets; what
+    reverse-mode calibration traces). (The partner columns stacked into ``(K, N)`` arrays, one
+    loop for all offsets, measured 1.4–2.8× slower than unrolled on the CPU; docs/performance.md.)"""
+
+    def __init__(self, pairs: Pairs, fields: dict, loop: str):
+        if loop not in ("unrolled", "vmapped"):
+            raise ValueError(f"unknown pair loop {loop!r}")
+        self.pairs, self.fields, self.loop = pairs, dict(fields), loop
         self.n, self.kh = next(iter(fields.values())).shape[0], pairs.k_half
         self._padded = {}
 
     def with_fields(self, **more) -> "Frame":
-        fr = Frame(self.pairs, {**self.fields, **more}, self.unrolled)
+        fr = Frame(self.pairs, {**self.fields, **more}, self.loop)
         fr._padded = dict(self._padded)
         return fr
 
@@ -109,21 +116,36 @@ class Frame:
             return self.pairs.mask[o + self.kh]
         return jax.lax.dynamic_index_in_dim(self.pairs.mask, o + self.kh, keepdims=False)
 
-    def pass_(self, term, offsets):
-        """Σ_j of ``term(I, J, M)`` for every cloud i: over the window ``offsets``, then over
-        the extra pairs (segment sum)."""
+    def _window(self, term, offsets):
         own = Side(lambda k: self.fields[k])
 
         def window(o):
             return term(own, Side(lambda k: self._col(k, o)), self._mask(o))
 
-        total = pair_sum(window, offsets, self.unrolled)
-        if self.pairs.n_extra:
-            i, j, m = self.pairs.extra_directed()
-            out = term(Side(lambda k: self.fields[k][i]), Side(lambda k: self.fields[k][j]), m)
-            seg = lambda a: jax.ops.segment_sum(jnp.where(m, a, 0.0), i, num_segments=self.n)
-            total = jax.tree_util.tree_map(lambda a, b: a + seg(b), total, out)
-        return total
+        return pair_sum(window, offsets, self.loop == "unrolled")
+
+    def _extra(self, term):
+        """Σ_j of ``term`` over the extra pairs: both clouds of each pair gathered, the terms
+        summed onto the clouds by segment sums (one per output; a single scatter of the
+        stacked outputs measured slower on the CPU, and so did one gather of stacked fields)."""
+        i, j, m = self.pairs.extra_directed()
+        out = term(Side(lambda k: self.fields[k][i]), Side(lambda k: self.fields[k][j]), m)
+        seg = lambda a: jax.ops.segment_sum(jnp.where(m, a, 0.0), i, num_segments=self.n)
+        return jax.tree_util.tree_map(seg, out)
+
+    def pass_(self, term, offsets):
+        """Σ_j of ``term(I, J, M)`` for every cloud i: over the window ``offsets``, then over
+        the extra pairs (segment sum)."""
+        offsets = list(offsets)
+        if not offsets and not self.pairs.n_extra:
+            raise ValueError("no pairs to sum: an empty window and no extra-pair list")
+        total = self._window(term, offsets) if offsets else None
+        if not self.pairs.n_extra:
+            return total
+        extra = self._extra(term)
+        if total is None:
+            return extra
+        return jax.tree_util.tree_map(lambda a, b: a + b, total, extra)
 
 
 class Scheme(abc.ABC):
@@ -194,7 +216,9 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
     scheme = _scheme(opts.method)
     kernel = get_kernel(opts.kernel)
     kh = pairs.k_half
-    unrolled = kh <= UNROLL_MAX_K_HALF if loop == "auto" else loop == "unrolled"
+    if loop == "auto":
+        loop = "unrolled" if kh <= UNROLL_MAX_K_HALF else "vmapped"
+    unrolled = loop == "unrolled"
     cs = Clouds(*pairs.to_sorted(*(getattr(clouds, k) for k in
                   ("x", "v", "rho", "e", "h", "m", "material", "district", "ghost", "active"))))
     p, c = eos(cs, mats)
@@ -207,7 +231,7 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
     f.update(scheme.cloud_fields(f, opts))
     if opts.heat_pairs == "same_material":
         f["mat"] = cs.material
-    fr = Frame(pairs, f, unrolled)
+    fr = Frame(pairs, f, loop)
     n_c = opts.n_c
     offs = list(pairs.offsets)
     # With n_c = 0 the self pair's gradient C_i ∇W(0) vanishes: it enters only the moments.

@@ -18,11 +18,11 @@ is almost always — and works in that *sorted frame*:
 The search radius is symmetric and takes the kernel's support: a pair (i, j) is a *candidate*
 when |x_i − x_j| < support · max(h_i, h_j) (this covers both the gather test support · h_i and
 the symmetric one support · (h_i + h_j)/2), and the exact test of ``kernel_h`` then sets its
-mask, separately for each direction. Candidates beyond the window are found from each cloud's
-reach by bisection of the sorted positions (both its own reach and the reach of the clouds that
-reach it), so no pair is missed however the smoothing lengths vary, and none is dropped: when
-the candidates outnumber ``n_extra``, ``overflow`` is raised with the count needed, and the
-driver reallocates to that count (with headroom) and reruns.
+mask, separately for each direction. Candidates beyond the window are listed by the clouds
+whose own reach extends past the window (bisection of the sorted positions from each of them;
+:func:`find_pairs`), so no pair is missed however the smoothing lengths vary, and none is
+dropped: when the candidates outnumber ``n_extra``, ``overflow`` is raised with the count
+needed, and the driver reallocates to that count (with headroom) and reruns.
 """
 
 from __future__ import annotations
@@ -245,43 +245,68 @@ def find_pairs(x, h, active, capacity, support: float = 2.0, kernel_h: str = "h_
 
     mask = jnp.stack([col(o) for o in range(-k_half, k_half + 1)])
 
-    # Candidates beyond the window. reach_hi[s]: the last slot within support·h_s to the right;
-    # reached[s]: the last slot t whose own reach extends left to s or beyond. Any partner t > s
-    # of s (under either test) is at most max(reach_hi, reached)[s]. The radii are inflated by a
-    # relative 1e-12 so that rounding in x + R against |x_i − x_j| < R cannot lose a candidate;
-    # the exact test below decides.
+    # Pairs beyond the window. A cloud is a *reacher* when its own reach R_s = support·h_s
+    # extends past the window on either side (x_{s+k+1} − x_s < R_s or x_s − x_{s−k−1} < R_s).
+    # Every candidate pair (s, t) beyond the window has |r| < max(R_s, R_t), so the one of the
+    # two with the larger reach (ties: the lower slot), its *owner*, reaches past its window and
+    # is a reacher. So the extra pairs are listed from the reachers alone: each lists every
+    # slot in its reach beyond its window (found by bisection of the sorted positions), and a
+    # listed pair counts only under its owner (no pair twice). The reach is inflated by a few
+    # ulps so that rounding in x + R against |x_i − x_j| < R cannot lose a candidate; the exact
+    # test of ``kernel_h`` decides the masks.
     big = jnp.asarray(jnp.finfo(xs.dtype).max, xs.dtype)
     key = jnp.where(acts, xs, big)
-    rad = jnp.where(acts, support * hs, 0.0) * (1.0 + 1e-12) + jnp.finfo(xs.dtype).tiny
+    rad = jnp.where(acts, support * hs, 0.0)
+    reach = rad * (1.0 + 8.0 * jnp.finfo(xs.dtype).eps)
+    kp = padded(key, k_half + 1)
+    gap_r = jnp.where(s + k_half + 1 < n, column(kp, k_half + 1, k_half + 1, n) - key, big)
+    gap_l = jnp.where(s - k_half - 1 >= 0, key - column(kp, k_half + 1, -(k_half + 1), n), big)
+    reacher = acts & ((gap_r < reach) | (gap_l < reach))
+    n_reach = jnp.sum(reacher.astype(jnp.int32))
+    q_cap = max(n_extra, 1)
+    (rq,) = jnp.nonzero(reacher, size=q_cap, fill_value=0)
+    rq = rq.astype(jnp.int32)
+    in_q = jnp.arange(q_cap, dtype=jnp.int32) < n_reach
 
-    def extents(_):
-        hi = jnp.searchsorted(key, key + rad, side="left").astype(jnp.int32) - 1
-        lo = jnp.searchsorted(key, key - rad, side="right").astype(jnp.int32)
-        lo = jnp.where(acts, lo, n)
-        reached = jax.lax.cummax(jnp.full((n + 1,), -1, jnp.int32).at[lo].max(s)[:n])
-        far = jnp.maximum(hi, reached)
-        return jnp.where(acts, jnp.maximum(far - s - k_half, 0), 0)
+    def reach_counts(slots):
+        """(right, left): the slots beyond the window in the reach of each slot in ``slots``."""
+        ks, rs = key[slots], reach[slots]
+        hi = jnp.searchsorted(key, ks + rs, side="left").astype(jnp.int32) - 1
+        lo = jnp.searchsorted(key, ks - rs, side="right").astype(jnp.int32)
+        return jnp.maximum(hi - slots - k_half, 0), jnp.maximum(slots - k_half - lo, 0)
 
-    # cheap test first: no cloud reaches past the window when the largest radius is shorter than
-    # the smallest gap of k_half + 1 slots (the common case of a smooth lattice)
-    if n > k_half + 1:
-        gap = jnp.where(acts[k_half + 1:], key[k_half + 1:] - key[:-(k_half + 1)], big)
-    else:
-        gap = jnp.full((1,), big)
-    none_beyond = jnp.min(gap) > jnp.max(rad)
-    count = jax.lax.cond(none_beyond, lambda _: jnp.zeros((n,), jnp.int32), extents, None)
+    def counts(_):
+        right, left = reach_counts(rq)
+        return jnp.where(in_q, right, 0), jnp.where(in_q, left, 0)
+
+    zq = jnp.zeros((q_cap,), jnp.int32)
+    right, left = jax.lax.cond(n_reach > 0, counts, lambda _: (zq, zq), None)
+    count = right + left
     csum = jnp.cumsum(count)
-    need = csum[-1]
+
+    def need_of_all(_):
+        # more reachers than list slots (an overflow in any case): count them all, so that
+        # the driver can reallocate once to what is needed
+        r_all, l_all = reach_counts(s)
+        return jnp.sum(jnp.where(reacher, r_all + l_all, 0)).astype(jnp.int32)
+
+    need = jax.lax.cond(n_reach > q_cap, need_of_all, lambda _: csum[-1].astype(jnp.int32), None)
     overflow = need > n_extra
-    first_overflow = order[jnp.clip(jnp.searchsorted(csum, n_extra, side="right"), 0, n - 1)]
+    first_overflow = order[rq[jnp.clip(jnp.searchsorted(csum, n_extra, side="right"), 0,
+                                       q_cap - 1)]]
+    first_overflow = jnp.where(n_reach > q_cap, order[rq[-1]], first_overflow)
     if n_extra:
         p = jnp.arange(n_extra, dtype=jnp.int32)
-        es = jnp.clip(jnp.searchsorted(csum, p, side="right").astype(jnp.int32), 0, n - 1)
-        et = es + k_half + 1 + p - (csum[es] - count[es])
-        valid = p < jnp.minimum(need, n_extra)
+        q = jnp.clip(jnp.searchsorted(csum, p, side="right").astype(jnp.int32), 0, q_cap - 1)
+        u = p - (csum[q] - count[q])
+        es = rq[q]
+        et = jnp.where(u < right[q], es + k_half + 1 + u, es - k_half - 1 - (u - right[q]))
+        valid = p < jnp.minimum(csum[-1], n_extra)
         et = jnp.where(valid, jnp.clip(et, 0, n - 1), es)
         xi, xj, hi_, hj = xs[es], xs[et], hs[es], hs[et]
-        both = valid & acts[es] & acts[et] & (et != es)
+        ri, rj = rad[es], rad[et]
+        owner = (ri > rj) | ((ri == rj) & (es < et)) | ~reacher[et]
+        both = valid & acts[es] & acts[et] & (et != es) & owner
         dist = jnp.abs(xi - xj)
         m_st = both & (dist < _pair_radius(hi_, hj, support, kernel_h))
         m_ts = both & (dist < _pair_radius(hj, hi_, support, kernel_h))

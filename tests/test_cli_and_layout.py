@@ -89,7 +89,7 @@ def test_linear_correction_reproduces_constants_and_linears(weight):
     om = jnp.asarray(rng.uniform(1.0, 20.0, n) / (rng.uniform(1.0, 5.0, n) if weight == "b" else 1))
     pairs = pj.find_pairs(x, h, jnp.ones(n, bool), Capacity(2, 256))
     assert not bool(pairs.overflow) and int(pairs.need) > 0      # the extra pairs are used
-    fr = Frame(pairs, {"x": x, "h": h, "w": om}, unrolled=True)
+    fr = Frame(pairs, {"x": x, "h": h, "w": om}, "unrolled")
     geo = lambda I, J, M: pair_geometry(I, J, M, CubicSpline())
     mom = fr.pass_(lambda I, J, M: moments(jnp.where(M, J["w"], 0.0), geo(I, J, M), 1),
                    pairs.offsets)
