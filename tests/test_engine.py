@@ -1,0 +1,72 @@
+"""The pair engine: finite gradients at the edges of the parameter ranges, the unrolled and
+vmapped pair loops, and the extra-pair list against a wide window."""
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import pecm_jax as pj
+
+
+@pytest.fixture(scope="module")
+def model1():
+    return pj.build(pj.load_scene("model1"), "pecm", dx=4e-3, check=False)
+
+
+def _state_loss(prm, clouds, model):
+    """A smooth function of the state after 20 steps."""
+    c = pj.simulate(clouds, model, prm, n_steps=20, block=10).clouds
+    return jnp.sum(jnp.where(c.real, (c.rho / 1800.0 - 1.0) ** 2 + (c.e / 1e5) ** 2, 0.0))
+
+
+_LOSS = jax.jit(_state_loss)
+_GRAD = jax.jit(jax.grad(_state_loss))      # one program for every parameter set
+
+
+@pytest.mark.parametrize("edge", [{"theta": 0.0}, {"eps": 0.0}, {"eta": 0.0},
+                                  {"alpha": 0.0, "beta": 0.0}])
+def test_gradient_is_finite_at_the_edges_of_the_parameter_ranges(model1, edge):
+    """The factors are masked on padded and absent pairs (double where): d/dδ is finite at
+    θ = 0 and ε = 0 (the window engine gave NaN there: its factors were evaluated unmasked on
+    the edge-padded partner columns, where r = 0) and agrees with central differences."""
+    prm = pj.Params.make(**edge)
+    args = (model1.clouds, model1.model)
+    g = float(_GRAD(prm, *args).delta)
+    h = 1e-4
+    shift = lambda d: dataclasses.replace(prm, delta=prm.delta + d)
+    fd = (float(_LOSS(shift(h), *args)) - float(_LOSS(shift(-h), *args))) / (2 * h)
+    assert np.isfinite(g) and g != 0.0
+    assert abs(g - fd) <= 1e-6 * abs(fd), (g, fd)
+
+
+def test_vmapped_pair_loop_equals_unrolled(model1):
+    prm = model1.params
+    vm = dataclasses.replace(model1.model, pair_loop="vmapped")
+    a = pj.simulate(model1.clouds, model1.model, prm, n_steps=40, block=20).clouds
+    b = pj.simulate(model1.clouds, vm, prm, n_steps=40, block=20).clouds
+    for k in ("x", "v", "rho", "e"):
+        x, y = np.asarray(getattr(a, k)), np.asarray(getattr(b, k))
+        assert np.max(np.abs(x - y)) <= 1e-13 * np.max(np.abs(x)), k
+    with pytest.raises(ValueError, match="pair_loop"):
+        dataclasses.replace(model1.model, pair_loop="sideways")
+
+
+@pytest.mark.parametrize("name,method,dx,k_wide", [("sod", "pecm", 1 / 180, 24),
+                                                   ("model3", "rkpm", 4e-3, 32)])
+def test_extra_pairs_equal_a_wide_window(name, method, dx, k_wide):
+    """Sod's light clouds next to the contact see many heavy ones, and RKPM's smoothing
+    lengths grow on Model 3: the hybrid (window 3 + the extra list) equals a window wide
+    enough for every pair with no extra list."""
+    s = pj.build(pj.load_scene(name), method, dx=dx, check=False)
+    hyb = dataclasses.replace(s.model, n_extra=1024)
+    wide = dataclasses.replace(s.model, k_half=k_wide, n_extra=0)
+    a = pj.simulate(s.clouds, hyb, s.params, n_steps=100, block=50)
+    b = pj.simulate(s.clouds, wide, s.params, n_steps=100, block=50)
+    assert int(a.status.code) == int(b.status.code) == 0 and int(a.step) == 100
+    pairs = pj.find_pairs(a.clouds.x, a.clouds.h, a.clouds.active, hyb.capacity)
+    assert int(pairs.need) > 0                       # the extra list is in use
+    for k in ("x", "v", "rho", "e", "h"):
+        x, y = np.asarray(getattr(a.clouds, k)), np.asarray(getattr(b.clouds, k))
+        assert np.max(np.abs(x - y)) <= 1e-12 * np.max(np.abs(y)), k
