@@ -262,17 +262,24 @@ def find_pairs(x, h, active, capacity, support: float = 2.0, kernel_h: str = "h_
     gap_r = jnp.where(s + k_half + 1 < n, column(kp, k_half + 1, k_half + 1, n) - key, big)
     gap_l = jnp.where(s - k_half - 1 >= 0, key - column(kp, k_half + 1, -(k_half + 1), n), big)
     reacher = acts & ((gap_r < reach) | (gap_l < reach))
-    n_reach = jnp.sum(reacher.astype(jnp.int32))
     q_cap = max(n_extra, 1)
-    (rq,) = jnp.nonzero(reacher, size=q_cap, fill_value=0)
-    rq = rq.astype(jnp.int32)
+    # the reachers' slots, compacted into the first n_reach places of a (q_cap,) list
+    rank = jnp.cumsum(reacher.astype(jnp.int32))
+    n_reach = rank[-1]
+    rq = jnp.zeros((q_cap,), jnp.int32).at[jnp.where(reacher, rank - 1, q_cap)].set(
+        s, mode="drop")
     in_q = jnp.arange(q_cap, dtype=jnp.int32) < n_reach
 
     def reach_counts(slots):
-        """(right, left): the slots beyond the window in the reach of each slot in ``slots``."""
+        """(right, left): the slots beyond the window in the reach of each slot in ``slots``
+        (one bisection for both ends, x + R and x − R side by side: hi is the last key < x + R
+        and lo the first key ≥ x − R, which may list one candidate at exactly |r| = R too many;
+        the exact test masks it)."""
         ks, rs = key[slots], reach[slots]
-        hi = jnp.searchsorted(key, ks + rs, side="left").astype(jnp.int32) - 1
-        lo = jnp.searchsorted(key, ks - rs, side="right").astype(jnp.int32)
+        m = slots.shape[0]
+        ends = jnp.searchsorted(key, jnp.concatenate([ks + rs, ks - rs]), side="left")
+        hi = ends[:m].astype(jnp.int32) - 1
+        lo = ends[m:].astype(jnp.int32)
         return jnp.maximum(hi - slots - k_half, 0), jnp.maximum(slots - k_half - lo, 0)
 
     def counts(_):
@@ -297,7 +304,10 @@ def find_pairs(x, h, active, capacity, support: float = 2.0, kernel_h: str = "h_
     first_overflow = jnp.where(n_reach > q_cap, order[rq[-1]], first_overflow)
     if n_extra:
         p = jnp.arange(n_extra, dtype=jnp.int32)
-        q = jnp.clip(jnp.searchsorted(csum, p, side="right").astype(jnp.int32), 0, q_cap - 1)
+        # the reacher owning slot p: the first with csum > p (compare_all: one fused loop of
+        # n_extra × q_cap tests, cheaper to compile and run than a bisection at these sizes)
+        q = jnp.clip(jnp.searchsorted(csum, p, side="right", method="compare_all")
+                     .astype(jnp.int32), 0, q_cap - 1)
         u = p - (csum[q] - count[q])
         es = rq[q]
         et = jnp.where(u < right[q], es + k_half + 1 + u, es - k_half - 1 - (u - right[q]))
