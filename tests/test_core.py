@@ -146,8 +146,8 @@ def test_neighbour_overflow_reallocates_or_raises(monkeypatch):
     with pytest.raises(pj.SimulationError, match=r"neighbour overflow.*needs \d+ pairs.*capacity"):
         pj.run(pj.build(pj.load_scene("model3"), "rkpm", dx=2e-3), max_reallocations=0)
     # A capacity past the memory bound: the same error, saying so.
-    monkeypatch.setattr(run_module, "MAX_EXTRA", 128)
-    with pytest.raises(pj.SimulationError, match="memory bound of 128"):
+    monkeypatch.setattr(run_module, "MAX_EXTRA", 64)
+    with pytest.raises(pj.SimulationError, match="memory bound of 64"):
         pj.run(pj.build(pj.load_scene("model3"), "rkpm", dx=2e-3))
 
 

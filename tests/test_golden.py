@@ -52,7 +52,7 @@ def test_engine_reproduces_golden_outputs(case):
         o = dict(opts)
         scene = pj.load_scene(name).replace(n_c=o.pop("n_c", 0))
         s = pj.build(scene, method, dx=dx, options=o or None)
-        model = s.model.reallocated(1 << 15)
+        model = s.model.reallocated(6000)      # room for the pairs at that step
         carry = pj.simulate(s.clouds, model, s.params, n_steps=steps, block=steps)
         assert int(carry.step) == steps and int(carry.status.code) == 0
         c = carry.clouds

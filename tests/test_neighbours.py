@@ -1,6 +1,7 @@
 """The neighbour search against brute force: no pair is missed or dropped, for either kernel_h,
 on adversarial smoothing lengths and on mid-run states of every shipped scene."""
-import jax
+from pathlib import Path
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -73,19 +74,17 @@ def test_window_only_capacity_overflows():
     assert bool(found(x, h, act, 1)[0].overflow)
 
 
-MID_RUN = [(n, "pecm") for n in pj.list_scenes()] + [("model3", "rkpm"), ("sod", "rkpm")]
+GOLDEN = np.load(Path(__file__).parent / "golden" / "golden.npz")
+STATES = sorted({k.rsplit(":", 1)[0] for k in GOLDEN.files})
 
 
-@pytest.mark.parametrize("name,method", MID_RUN)
-def test_mid_run_states_of_every_scene(name, method, paper_scenes):
-    """After 60 steps (RKPM's smoothing lengths have grown on Model 3 and Sod)."""
-    s = pj.build(paper_scenes[name], method, dx=4e-3 if name != "sod" else 1 / 180)
-    model = s.model.reallocated(4096)
-    carry = jax.jit(pj.simulate, static_argnames=("n_steps", "block"))(
-        s.clouds, model, s.params, n_steps=60, block=20)
-    c = carry.clouds
-    x, h, act = (np.asarray(a) for a in (c.x, c.h, c.active))
+@pytest.mark.parametrize("key", STATES)
+def test_states_of_every_shipped_scene(key):
+    """The end states of every shipped scene x method (tests/golden: shocks, contacts, vacuum,
+    RKPM's grown smoothing lengths), under both tests of kernel_h."""
+    x, h = GOLDEN[f"{key}:x"], GOLDEN[f"{key}:h"]
+    act = np.isfinite(x) & (h > 0)
     for kernel_h in ("h_i", "h_ij"):
-        pairs, got = found(x, h, act, model.capacity, 2.0, kernel_h)
+        pairs, got = found(x, h, act, Capacity(3, 8192), 2.0, kernel_h)
         assert not bool(pairs.overflow)
         assert got == brute(x, h, act, 2.0, kernel_h)
