@@ -125,8 +125,8 @@ def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_ove
         a = getattr(new, name)
         cands.append((NONFINITE, qi, real & ~jnp.isfinite(a), a))
     cands.append((RHO_NONPOS, 2, real & (new.rho <= 0.0), new.rho))
-    needs_e = (mats.c0sq * mats.rho0 == 0.0)[new.material]
-    cands.append((E_NEG, 3, real & needs_e & (new.e < 0.0), new.e))
+    outside = mats.inadmissible(new.rho, new.e, new.material)   # state outside its EOS domain
+    cands.append((E_NEG, 3, real & outside, new.e))
 
     def locate(found):
         code, cloud, qty, val = found

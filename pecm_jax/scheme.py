@@ -381,10 +381,7 @@ class Rates(eqx.Module):
 
 def eos(clouds: Clouds, mats: MaterialTable):
     """Pressure and sound speed of every cloud from its material's EOS."""
-    k = clouds.material
-    p = pressure(clouds.rho, clouds.e, mats.c0sq[k], mats.rho0[k], mats.gamma[k], mats.no_tension[k])
-    c = sound_speed(clouds.rho, clouds.e, p, mats.c0sq[k], mats.gamma[k])
-    return p, c
+    return mats.pressure_and_sound_speed(clouds.rho, clouds.e, clouds.material)
 
 
 def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opts: Options) -> Rates:

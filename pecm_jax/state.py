@@ -5,11 +5,12 @@ from __future__ import annotations
 from typing import Sequence
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
-from .materials import Material
+from .materials import EOS
 
 __all__ = ["Clouds", "MaterialTable"]
 
@@ -77,22 +78,98 @@ class Clouds(eqx.Module):
                 ("x", "v", "rho", "e", "h", "m", "material", "district", "ghost", "active")}
 
 
-class MaterialTable(eqx.Module):
-    """Material parameters as arrays indexed by the clouds' ``material`` index."""
+def _leaf_as(a, dtype):
+    """Floating leaves to ``dtype``, bools stay bool (the no-tension flags)."""
+    if isinstance(a, (bool, np.bool_)) or (hasattr(a, "dtype") and a.dtype == bool):
+        return jnp.asarray(a, dtype=bool)
+    return jnp.asarray(a, dtype=dtype)
 
-    gamma: Float[Array, " M"]
-    c0sq: Float[Array, " M"]
-    rho0: Float[Array, " M"]
-    no_tension: Bool[Array, " M"]
+
+class MaterialTable(eqx.Module):
+    """The materials of a run: one :class:`~pecm_jax.materials.EOS` per row, indexed by the
+    clouds' ``material`` index.
+
+    A pytree: each row's parameters are array leaves of the run's dtype (its ``no_tension`` flag a
+    bool leaf), each row's kind (its EOS class) is static, part of the tree structure. Usable under
+    ``jit``/``vmap``/``grad``. The engine calls only the three methods below; they evaluate every
+    kind present once on all clouds, with each cloud's own row's parameters gathered by its index,
+    and select by kind (with one kind — e.g. the paper's family on both sides — that is exactly
+    the former gather-and-evaluate arithmetic).
+
+    - ``pressure_and_sound_speed(rho, e, material) -> (p, c)``
+    - ``pressure(rho, e, material) -> p``
+    - ``inadmissible(rho, e, material) -> bool mask`` (state outside its EOS's domain)
+    """
+
+    rows: tuple
 
     @classmethod
-    def from_materials(cls, materials: Sequence[Material], dtype=jnp.float64) -> "MaterialTable":
-        return cls(
-            gamma=jnp.asarray([m.gamma for m in materials], dtype=dtype),
-            c0sq=jnp.asarray([m.c0sq for m in materials], dtype=dtype),
-            rho0=jnp.asarray([m.rho0 for m in materials], dtype=dtype),
-            no_tension=jnp.asarray([m.no_tension for m in materials], dtype=bool))
+    def from_materials(cls, materials: Sequence[EOS], dtype=jnp.float64) -> "MaterialTable":
+        for i, m in enumerate(materials):
+            if not isinstance(m, EOS):
+                raise TypeError(f"material row {i}: expected a pecm_jax.materials.EOS, got {m!r}")
+        return cls(rows=tuple(jax.tree_util.tree_map(lambda a: _leaf_as(a, dtype), m)
+                              for m in materials))
 
     def astype(self, dtype) -> "MaterialTable":
-        f = lambda a: jnp.asarray(a, dtype=dtype)
-        return MaterialTable(f(self.gamma), f(self.c0sq), f(self.rho0), self.no_tension)
+        return MaterialTable(rows=tuple(jax.tree_util.tree_map(lambda a: _leaf_as(a, dtype), m)
+                                        for m in self.rows))
+
+    @property
+    def n_materials(self) -> int:
+        return len(self.rows)
+
+    @property
+    def gamma(self):
+        """Legacy accessor, shape (M,): γ of paper-family rows, NaN for other kinds."""
+        return jnp.stack([jnp.asarray(getattr(m, "gamma", jnp.nan)) for m in self.rows])
+
+    @property
+    def no_tension(self):
+        """Shape (M,): each row's no-tension flag."""
+        return jnp.stack([jnp.asarray(m.no_tension) for m in self.rows])
+
+    def _groups(self):
+        groups = {}
+        for i, m in enumerate(self.rows):
+            groups.setdefault(type(m), []).append(i)
+        return list(groups.items())
+
+    def _evaluate(self, fn, material, *arrays):
+        """fn(eos_with_per_cloud_parameters, *arrays) for each kind, selected by kind."""
+        groups = self._groups()
+        out = None
+        for cls, rows in groups:
+            stacked = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *[self.rows[i] for i in rows])
+            if rows == list(range(len(self.rows))):
+                idx = material
+            else:
+                lut = np.zeros(len(self.rows), np.int32)
+                lut[rows] = np.arange(len(rows), dtype=np.int32)
+                idx = jnp.asarray(lut)[material]
+            per_cloud = jax.tree_util.tree_map(lambda a: a[idx], stacked)
+            val = fn(per_cloud, *arrays)
+            if len(groups) == 1:
+                return val
+            member = jnp.isin(material, jnp.asarray(rows, dtype=material.dtype))
+            if out is None:
+                out = val
+            else:
+                out = jax.tree_util.tree_map(lambda v, o: jnp.where(member, v, o), val, out)
+        return out
+
+    def pressure_and_sound_speed(self, rho, e, material):
+        """(p, c) of every cloud: p floored where its material holds no tension, c from that
+        pressure (kept real)."""
+        def f(m, rho, e):
+            p = m.pressure(rho, e)
+            return p, m.sound_speed(rho, e, p)
+        return self._evaluate(f, material, rho, e)
+
+    def pressure(self, rho, e, material):
+        return self._evaluate(lambda m, rho, e: m.pressure(rho, e), material, rho, e)
+
+    def inadmissible(self, rho, e, material):
+        """Mask of clouds whose state lies outside its EOS's domain (ideal gas: e < 0; other
+        kinds: c² ≤ 0, or beyond a Hugoniot's singular compression)."""
+        return self._evaluate(lambda m, rho, e: m.inadmissible(rho, e), material, rho, e)
