@@ -55,11 +55,12 @@ jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from scipy.integrate import solve_ivp  # noqa: E402
 from scipy.optimize import brentq  # noqa: E402
 
-from .materials import Material, check_state  # noqa: E402
+from .materials import EOS, Material, check_state  # noqa: E402
 
-__all__ = ["Wave", "RiemannSolution", "solve", "paper_model", "paper_models", "sod", "noh",
+__all__ = ["Wave", "RiemannSolution", "solve", "ExactSolverError", "ODE_RTOL", "paper_model", "paper_models", "sod", "noh",
            "REGION_NAMES", "summary_markdown", "main"]
 
 # Integer region codes returned by ``RiemannSolution.sample(...)['region']``.
@@ -132,6 +133,8 @@ class RiemannSolution:
     # velocities in the left/right star (or cavitated) layer
     u_star_L: float = 0.0
     u_star_R: float = 0.0
+    # general solver only: (left, right) Hermite tables of rarefaction fans (None elsewhere)
+    fans: tuple = ()
 
     # ----- speeds ------------------------------------------------------------------------
     def _finite_speeds(self):
@@ -179,12 +182,12 @@ class RiemannSolution:
         nl, nr = self.mat_L.name or "left", self.mat_R.name or "right"
         lines = []
         lines.append(f"Riemann problem at x0 = {self.x0:g}")
-        lines.append(f"  left  [{nl}] (gamma={self.mat_L.gamma:g}, c0^2={self.mat_L.c0sq:g}, "
-                     f"rho0={self.mat_L.rho0:g}): rho={self.rho_L:.6e} u={self.u_L:.6e} "
-                     f"p={self.p_L:.6e} e={self.e_L:.6e}")
-        lines.append(f"  right [{nr}] (gamma={self.mat_R.gamma:g}, c0^2={self.mat_R.c0sq:g}, "
-                     f"rho0={self.mat_R.rho0:g}): rho={self.rho_R:.6e} u={self.u_R:.6e} "
-                     f"p={self.p_R:.6e} e={self.e_R:.6e}")
+        lines.append(f"  left  [{nl}] {self.mat_L.describe()}: rho={self.rho_L:.6e} "
+                     f"u={self.u_L:.6e} p={self.p_L:.6e} e={self.e_L:.6e}")
+        lines.append(f"  right [{nr}] {self.mat_R.describe()}: rho={self.rho_R:.6e} "
+                     f"u={self.u_R:.6e} p={self.p_R:.6e} e={self.e_R:.6e}")
+        lines.append(f"  pressure floor {self.p_floor:.6e} Pa ("
+                     f"{'no tension' if self.p_floor == 0.0 else 'tension allowed'})")
         lines.append("  star state:")
         lines.append(f"    p*     = {self.p_star:.10e} Pa")
         lines.append(f"    u*     = {self.u_star:.10e} m/s")
@@ -284,8 +287,9 @@ def _check_number(val, what):
 
 
 def _prepare(mat, rho, u, p, e, where):
-    if not isinstance(mat, Material):
-        raise ValueError(f"{where}: material must be a pecm_jax.materials.Material, got {mat!r}")
+    if not isinstance(mat, EOS):
+        raise ValueError(f"{where}: material must be a pecm_jax.materials.EOS (e.g. Material), "
+                         f"got {mat!r}")
     rho = _check_number(rho, f"{where}: density")
     if rho < 0.0:
         raise ValueError(f"{where}: density must be >= 0 kg/m^3 (0 = initial vacuum), got {rho}")
@@ -311,35 +315,57 @@ def _prepare(mat, rho, u, p, e, where):
     return rho, u, p, e
 
 
-def solve(mat_L: Material, rho_L: float, u_L: float, p_L: float | None,
-          mat_R: Material, rho_R: float, u_R: float, p_R: float | None, x0: float = 0.0, *,
+def solve(mat_L: EOS, rho_L: float, u_L: float, p_L: float | None,
+          mat_R: EOS, rho_R: float, u_R: float, p_R: float | None, x0: float = 0.0, *,
           e_L: float | None = None, e_R: float | None = None,
-          allow_tension: bool = False) -> RiemannSolution:
+          allow_tension: bool | None = None, method: str = "auto") -> RiemannSolution:
     """Solve the Riemann problem (ρ_L, u_L, p_L | ρ_R, u_R, p_R) at x0.
 
     ``e_L`` / ``e_R`` (optional) are checked against the EOS with ``materials.check_state``
     (``p`` may then be ``None`` and is taken from the EOS). ρ = 0 on one side is an initial
-    vacuum (its p must be 0, its u is ignored). ``allow_tension=True`` lowers the pressure floor
-    from 0 to −P (see the module docstring). Raises ``ValueError`` for negative or non-finite
-    inputs, inconsistent (ρ, e, p), or vacuum on both sides.
+    vacuum (its p must be 0, its u is ignored).
+
+    The pressure floor follows the materials (``allow_tension=None``, the default): a material
+    with ``no_tension=True`` ends its rarefaction at p = 0 (cavitation); one without the floor
+    may go into tension (down to −P for a stiffened gas). The common floor is the higher of the
+    two sides' floors. ``allow_tension=False`` floors both sides at 0, ``True`` lets both go
+    into tension, whatever the materials say.
+
+    ``method``: ``'auto'`` (closed form when both materials are of the stiffened-gas type — the
+    paper's family, ideal and stiffened gas — else the general solver), ``'closed'`` or
+    ``'general'`` (the general solver for any EOS, also for the paper's family: the tests
+    compare the two). Raises ``ValueError`` for negative or non-finite inputs, inconsistent
+    (ρ, e, p), or vacuum on both sides; :class:`ExactSolverError` (a ``ValueError``) naming the
+    state and the branch where a root cannot be bracketed.
     """
     x0 = _check_number(x0, "x0")
+    if method not in ("auto", "closed", "general"):
+        raise ValueError(f"method must be 'auto', 'closed' or 'general', got {method!r}")
+    if allow_tension not in (None, True, False):
+        raise ValueError(f"allow_tension must be None, True or False, got {allow_tension!r}")
     rL, uL, pL, eL = _prepare(mat_L, rho_L, u_L, p_L, e_L, "left state")
     rR, uR, pR, eR = _prepare(mat_R, rho_R, u_R, p_R, e_R, "right state")
     if rL == 0.0 and rR == 0.0:
         raise ValueError("both sides are vacuum (rho = 0): nothing to solve")
-    # Pressure floor (common to both sides). Default 0 (no tension). With allow_tension it is
-    # the less negative of −P_L, −P_R: the side with the smaller P reaches ρ = 0 there, the other
-    # cavitates at a finite density (a self-consistent common vacuum pressure).
-    if allow_tension:
-        pf = [-m.p_inf for m, r in ((mat_L, rL), (mat_R, rR)) if r > 0.0]
-        p_floor = max(pf)
-    else:
-        p_floor = 0.0
-    fl_L = fl_R = p_floor
-
+    closed = mat_L.closed_form and mat_R.closed_form
+    if method == "closed" and not closed:
+        raise ValueError(f"method='closed' needs stiffened-gas-type materials, got "
+                         f"{mat_L.describe()} and {mat_R.describe()}")
     common = dict(mat_L=mat_L, rho_L=rL, u_L=uL, p_L=pL, mat_R=mat_R, rho_R=rR, u_R=uR, p_R=pR,
-                  x0=x0, e_L=eL, e_R=eR, p_floor=p_floor)
+                  x0=x0, e_L=eL, e_R=eR)
+    if method == "general" or not closed:
+        return _solve_general(common, mat_L, mat_R, allow_tension)
+    # Pressure floor (common to both sides): per side 0 (no tension) or −P (tension: the
+    # stiffened gas reaches −P at ρ = 0); the common floor is the less negative one, so the side
+    # with the smaller P reaches ρ = 0 there and the other cavitates at a finite density.
+    tension = [(not m.no_tension) if allow_tension is None else allow_tension
+               for m in (mat_L, mat_R)]
+    pf = [-m.p_inf if t else 0.0 for m, r, t in ((mat_L, rL, tension[0]), (mat_R, rR, tension[1]))
+          if r > 0.0]
+    p_floor = max(pf)
+    p_floor = 0.0 if p_floor == 0.0 else p_floor      # no −0.0
+    fl_L = fl_R = p_floor
+    common["p_floor"] = p_floor
     if rL == 0.0 or rR == 0.0:
         return _one_sided_vacuum(common, fl_L, fl_R)
 
@@ -474,6 +500,412 @@ def _one_sided_vacuum(common, fl_L, fl_R) -> RiemannSolution:
 
 
 # ---------------------------------------------------------------------------------------------
+# The general solver: any EOS of the form p = p_ref(ρ) + Γ(ρ)ρ(e − e_ref(ρ))
+# ---------------------------------------------------------------------------------------------
+
+class ExactSolverError(ValueError):
+    """The exact solver cannot bracket a root; the message names the state and the branch."""
+
+
+ODE_RTOL = 1e-13          # relative tolerance of the isentrope integration (DOP853)
+Q_SPAN = 200.0            # a gas isentrope is followed down to ρ = ρ_K e^(−200), then closed
+FAN_NODES = 2049          # Hermite table of each general rarefaction fan (sampling)
+
+
+def _state_text(side: str, mat, rho, u, p, e) -> str:
+    return (f"{side} state (rho={rho:.9g} kg/m^3, u={u:.9g} m/s, p={p:.9g} Pa, e={e:.9g} J/kg) "
+            f"of {mat.describe()}")
+
+
+class _Isentrope:
+    """The isentrope through (ρ_K, e_K), integrated downwards in q = ln ρ.
+
+    y = (e, J): de/dq = p(ρ, e)/ρ (Gibbs, ds = 0), dJ/dq = c(ρ, e), so that across a centred
+    rarefaction u = u_K + sign·J (the Riemann invariant; sign −1 left, +1 right). DOP853 at
+    rtol = ``ODE_RTOL`` with absolute tolerances 1e-15 of the e and c scales; pieces restart at
+    the EOS's ``kinks``. The integration stops where p reaches ``p_stop`` (the no-tension floor:
+    cavitation), where c² reaches 0 (the end of the EOS's domain), or after ``Q_SPAN`` (a gas
+    expanding to ρ → 0; the remaining ∫c dq is closed with the local exponential rate of c).
+    """
+
+    def __init__(self, mat, rho, e, p_stop, label):
+        self.mat, self.label = mat, label
+        self.qK = math.log(rho)
+        pK = mat.pressure_raw(rho, e)
+        cK = math.sqrt(float(mat.sound_speed_sq(rho, e, pK)))
+        e_scale = max(abs(e), cK * cK, abs(float(pK)) / rho)
+        atol = [1e-15 * e_scale, 1e-15 * cK]
+
+        def rhs(q, y):
+            r = math.exp(q)
+            p = float(mat.pressure_raw(r, y[0]))
+            c2 = float(mat.sound_speed_sq(r, y[0], p))
+            return [p / r, math.sqrt(c2) if c2 > 0.0 else 0.0]
+
+        def ev_floor(q, y):
+            return float(mat.pressure_raw(math.exp(q), y[0])) - p_stop
+        ev_floor.terminal = True
+
+        def ev_domain(q, y):
+            r = math.exp(q)
+            p = float(mat.pressure_raw(r, y[0]))
+            return float(mat.sound_speed_sq(r, y[0], p)) / (cK * cK) - 1e-24
+        ev_domain.terminal = True
+
+        events = [ev_domain] + ([ev_floor] if p_stop is not None else [])
+        q_lo = self.qK - Q_SPAN
+        stops = [math.log(k) for k in mat.kinks if 0.0 < k < rho and math.log(k) > q_lo]
+        stops = sorted(stops, reverse=True) + [q_lo]
+        self.pieces = []          # (q_hi, q_lo, OdeSolution)
+        y0, q0 = [e, 0.0], self.qK
+        self.reason = "span"
+        if p_stop is not None and float(pK) <= p_stop:
+            stops = []            # starts on the floor: the isentrope is this one point
+            self.reason = "floor"
+            self.pieces = [(self.qK, self.qK, lambda q: np.array([e, 0.0]))]
+        for q1 in stops:
+            sol = solve_ivp(rhs, (q0, q1), y0, method="DOP853", rtol=ODE_RTOL, atol=atol,
+                            dense_output=True, events=events)
+            if sol.status < 0:    # pragma: no cover
+                raise ExactSolverError(f"{label}: rarefaction branch: the isentrope "
+                                       f"integration failed ({sol.message})")
+            q_end = float(sol.t[-1])
+            self.pieces.append((q0, q_end, sol.sol))
+            if sol.status == 1:
+                self.reason = "domain" if sol.t_events[0].size else "floor"
+                break
+            y0, q0 = list(sol.y[:, -1]), q1
+        self.q_end = self.pieces[-1][1]
+        e_end, J_end = self.ej(self.q_end)
+        self.p_end = float(mat.pressure_raw(math.exp(self.q_end), e_end))
+        self.J_end = J_end
+        if self.reason == "domain" and abs(self.p_end) <= 1e-12 * max(abs(float(pK)), rho * cK * cK):
+            self.reason = "span"  # a gas: c -> 0 and p -> 0 together as rho -> 0 (vacuum)
+        if self.reason == "span":
+            # close ∫ c dq to q = −inf with the exponential rate of c at the end
+            c1 = self.c(self.q_end)
+            c2 = self.c(self.q_end + 1.0)
+            rate = math.log(c2 / c1) if c1 > 0.0 and c2 > c1 else 0.0
+            self.J_inf = J_end - (c1 / rate if rate > 0.0 else 0.0)
+        else:
+            self.J_inf = J_end
+
+    def ej(self, q):
+        """(e, J) at q (a float in [q_end, q_K])."""
+        for q_hi, q_lo, s in self.pieces:
+            if q_lo <= q <= q_hi or q_hi == q_lo:
+                y = s(q)
+                return float(y[0]), float(y[1])
+        y = self.pieces[-1][2](q)
+        return float(y[0]), float(y[1])
+
+    def p(self, q):
+        e, _ = self.ej(q)
+        return float(self.mat.pressure_raw(math.exp(q), e))
+
+    def c(self, q):
+        e, _ = self.ej(q)
+        r = math.exp(q)
+        c2 = float(self.mat.sound_speed_sq(r, e, float(self.mat.pressure_raw(r, e))))
+        return math.sqrt(max(c2, 0.0))
+
+    def q_at(self, p, branch_text):
+        """q where the isentrope's pressure is p (p_end ≤ p ≤ p_K)."""
+        if p >= self.p(self.qK):
+            return self.qK
+        if self.reason in ("floor", "span") and p <= self.p_end:
+            return self.q_end          # the floor event (located to ~1e-16 of p_K), or a gas
+                                       # at rho_K e^-200 with p ~ 0
+        if p < self.p_end or (p == self.p_end and self.reason == "domain"):
+            why = {"domain": "c^2 reaches 0 (the end of the EOS's domain)",
+                   "floor": "it reaches the no-tension floor",
+                   "span": "the gas expands to rho -> 0"}[self.reason]
+            raise ExactSolverError(
+                f"{self.label}: rarefaction branch: cannot bracket p = {p:.9g} Pa on the "
+                f"isentrope, whose lowest pressure is {self.p_end:.9g} Pa where {why}"
+                f"{branch_text}")
+        if p == self.p_end:
+            return self.q_end
+        return brentq(lambda q: self.p(q) - p, self.q_end, self.qK, xtol=1e-300,
+                      rtol=4.0 * np.finfo(float).eps, maxiter=500)
+
+
+@dataclasses.dataclass(frozen=True)
+class _GFan:
+    """Hermite table of a general rarefaction fan in q = ln ρ (uniform nodes q_tail … q_K)."""
+
+    mat: object
+    sign: float
+    u0: float
+    q_tail: float
+    dq: float
+    e: tuple
+    de: tuple
+    J: tuple
+    dJ: tuple
+
+
+class _GSide:
+    """One side of the general solver: the wave curve f_K(p) (shock or rarefaction)."""
+
+    def __init__(self, mat, rho, u, p, e, sign, p_stop):
+        self.mat, self.rho, self.u, self.p, self.e, self.sign = mat, rho, u, p, e, sign
+        self.label = _state_text("left" if sign < 0 else "right", mat, rho, u, p, e)
+        self.c = mat.c(rho, p)
+        self.iso = _Isentrope(mat, rho, e, p_stop, self.label)
+
+    def shock_rho(self, p):
+        """ρ behind a shock to p: the Rankine–Hugoniot energy relation
+        e(ρ, p) − e_K − ½(p + p_K)(1/ρ_K − 1/ρ) = 0, solved for ρ in (ρ_K, ρ_max)."""
+        mat, rK, eK, pK = self.mat, self.rho, self.e, self.p
+
+        def H(r):
+            return float(mat.energy(r, p)) - eK - 0.5 * (p + pK) * (1.0 / rK - 1.0 / r)
+        lo, hi = rK, None
+        gap = 0.01 * rK
+        r_max = mat.rho_max
+        for _ in range(400):
+            cand = rK + gap
+            if cand >= r_max:
+                cand = rK + 0.5 * (r_max - rK) if hi is None else cand
+                cand = min(cand, r_max * (1.0 - 1e-13))
+            h = H(cand)
+            if h < 0.0:
+                hi = cand
+                break
+            if h == 0.0:
+                return cand
+            lo = cand
+            if cand >= r_max * (1.0 - 1e-13):
+                break
+            gap *= 2.0
+        if hi is None:
+            raise ExactSolverError(
+                f"{self.label}: shock branch: cannot bracket the post-shock density for "
+                f"p = {p:.9g} Pa (the Hugoniot energy residual stays positive up to "
+                f"rho = {lo:.9g} kg/m^3; the EOS domain ends at {r_max:.6g} kg/m^3)")
+        return brentq(H, lo, hi, xtol=1e-300, rtol=4.0 * np.finfo(float).eps, maxiter=500)
+
+    def f(self, p):
+        if p == self.p:
+            return 0.0
+        if p > self.p:
+            r = self.shock_rho(p)
+            return math.sqrt((p - self.p) * (1.0 / self.rho - 1.0 / r))
+        if self.iso.reason == "span" and p <= self.iso.p_end:
+            return self.iso.J_inf
+        return self.iso.ej(self.iso.q_at(p, ""))[1]
+
+    def after(self, p):
+        """(ρ, e) behind the wave to p."""
+        if p == self.p:
+            return self.rho, self.e
+        if p > self.p:
+            r = self.shock_rho(p)
+            return r, float(self.mat.energy(r, p))
+        q = self.iso.q_at(p, "")
+        return math.exp(q), self.iso.ej(q)[0]
+
+    def shock_speed(self, p, rho_s):
+        m = math.sqrt((p - self.p) / (1.0 / self.rho - 1.0 / rho_s))
+        return self.u + self.sign * m / self.rho
+
+    def fan(self, q_tail) -> _GFan:
+        qK = self.iso.qK
+        n = FAN_NODES
+        qs = np.linspace(q_tail, qK, n)
+        e = np.empty(n)
+        J = np.empty(n)
+        for i, q in enumerate(qs):
+            e[i], J[i] = self.iso.ej(float(q))
+        e[-1], J[-1] = self.e, 0.0
+        r = np.exp(qs)
+        p = np.asarray(self.mat.pressure_raw(r, e), float)
+        c2 = np.asarray(self.mat.sound_speed_sq(r, e, p), float)
+        de = p / r
+        dJ = np.sqrt(np.maximum(c2, 0.0))
+        dq = (qK - q_tail) / (n - 1)
+        return _GFan(self.mat, self.sign, self.u, float(q_tail), float(dq), tuple(e.tolist()),
+                     tuple(de.tolist()), tuple(J.tolist()), tuple(dJ.tolist()))
+
+
+def _solve_general(common, mat_L, mat_R, allow_tension):
+    """The general solver (module docstring); returns a RiemannSolution."""
+    rL, uL, pL, eL = common["rho_L"], common["u_L"], common["p_L"], common["e_L"]
+    rR, uR, pR, eR = common["rho_R"], common["u_R"], common["p_R"], common["e_R"]
+    if rL == 0.0 or rR == 0.0:
+        raise ExactSolverError("the general solver does not take an initial vacuum; use a "
+                               "closed-form (paper-family / stiffened-gas) pair")
+
+    def stop_of(mat):
+        if allow_tension is None:
+            return 0.0 if mat.no_tension else None
+        return None if allow_tension else 0.0
+
+    sL = _GSide(mat_L, rL, uL, pL, eL, -1.0, stop_of(mat_L))
+    sR = _GSide(mat_R, rR, uR, pR, eR, +1.0, stop_of(mat_R))
+    # common floor: the higher of the two sides' lowest pressures (0 with no tension)
+    floor_of = lambda s, stop: 0.0 if stop is not None else s.iso.p_end
+    p_floor = max(floor_of(sL, stop_of(mat_L)), floor_of(sR, stop_of(mat_R)))
+    common = {**common, "p_floor": p_floor}
+    du = uR - uL
+
+    def G(p):
+        return sL.f(p) + sR.f(p) + du
+
+    def cav(s):
+        """(ρ_cav, e_cav, J at the floor) of side s."""
+        if p_floor <= s.iso.p_end and s.iso.reason == "span":
+            return 0.0, 0.0, s.iso.J_inf
+        q = s.iso.q_at(p_floor, " (cavitation at the common floor)")
+        e, J = s.iso.ej(q)
+        return math.exp(q), e, J
+
+    cL, cR = cav(sL), cav(sR)
+    g_min = cL[2] + cR[2] + du
+    if g_min > 0.0:
+        ufL, ufR = uL - cL[2], uR + cR[2]
+        ccL = mat_L.c(cL[0], p_floor) if cL[0] > 0.0 else 0.0
+        ccR = mat_R.c(cR[0], p_floor) if cR[0] > 0.0 else 0.0
+        wL = Wave("rarefaction", "left", uL - sL.c, ufL - ccL, True)
+        wR = Wave("rarefaction", "right", uR + sR.c, ufR + ccR, True)
+        qtL = math.log(cL[0]) if cL[0] > 0.0 else sL.iso.q_end
+        qtR = math.log(cR[0]) if cR[0] > 0.0 else sR.iso.q_end
+        return RiemannSolution(
+            **common, p_star=p_floor, u_star=math.nan, rho_star_L=cL[0], rho_star_R=cR[0],
+            e_star_L=cL[1] if cL[0] > 0.0 else math.nan,
+            e_star_R=cR[1] if cR[0] > 0.0 else math.nan, vacuum=True, u_free_L=ufL,
+            u_free_R=ufR, waves=(wL, Wave("vacuum", "middle", ufL, ufR), wR),
+            xi_bounds=(wL.speed, wL.tail_speed, ufL, ufR, wR.tail_speed, wR.speed),
+            u_star_L=ufL, u_star_R=ufR, fans=(sL.fan(qtL), sR.fan(qtR)))
+    if g_min == 0.0:
+        p_star = p_floor
+    else:
+        p_star = _find_root_general(G, p_floor, sL, sR, du)
+    fL, fR = sL.f(p_star), sR.f(p_star)
+    u_star = 0.5 * (uL + uR) + 0.5 * (fR - fL)
+    if fL == 0.0 and fR == 0.0 and uL == uR:
+        u_star = uL
+    waves, bounds, fans, stars = [], [], [], []
+    for s in (sL, sR):
+        side = "left" if s.sign < 0 else "right"
+        rs, es = s.after(p_star)
+        stars.append((rs, es))
+        if p_star == s.p:
+            ch = s.u + s.sign * s.c
+            waves.append(Wave("none", side, ch, ch))
+            bounds.append((ch, ch))
+            fans.append(None)
+        elif p_star > s.p:
+            S = s.shock_speed(p_star, rs)
+            waves.append(Wave("shock", side, S, S))
+            bounds.append((S, S))
+            fans.append(None)
+        else:
+            head = s.u + s.sign * s.c
+            tail = u_star + s.sign * s.mat.c(rs, p_star)
+            waves.append(Wave("rarefaction", side, head, tail, p_star <= p_floor))
+            bounds.append((head, tail))
+            fans.append(s.fan(math.log(rs)))
+    (bL, bR) = bounds
+    return RiemannSolution(
+        **common, p_star=p_star, u_star=u_star, rho_star_L=stars[0][0], rho_star_R=stars[1][0],
+        e_star_L=stars[0][1], e_star_R=stars[1][1], vacuum=False, u_free_L=u_star,
+        u_free_R=u_star, waves=(waves[0], Wave("contact", "middle", u_star, u_star), waves[1]),
+        xi_bounds=(bL[0], bL[1], u_star, u_star, bR[1], bR[0]), u_star_L=u_star,
+        u_star_R=u_star, fans=tuple(fans))
+
+
+def _find_root_general(G, p_min, sL, sR, du) -> float:
+    lo, hi = p_min, None
+    for cand in sorted({sL.p, sR.p}):
+        if cand <= lo:
+            continue
+        g = G(cand)
+        if g == 0.0:
+            return cand
+        if g < 0.0:
+            lo = cand
+        else:
+            hi = cand
+            break
+    if hi is None:
+        scale = max(abs(sL.p), abs(sR.p), sL.rho * sL.c ** 2, sR.rho * sR.c ** 2,
+                    sL.rho * du * du, sR.rho * du * du, 1e-300)
+        hi = max(lo, 0.0) + scale
+        for _ in range(200):
+            if G(hi) > 0.0:
+                break
+            lo, hi = hi, 2.0 * hi + scale
+        else:
+            raise ExactSolverError(f"star pressure: cannot bracket p* above {lo:.6g} Pa between "
+                                   f"the {sL.label} and the {sR.label}")
+    if G(hi) == 0.0:
+        return hi
+    return float(brentq(G, lo, hi, xtol=1e-300, rtol=4.0 * np.finfo(float).eps, maxiter=500))
+
+
+def _hermite(fan: _GFan, q, xp, dt):
+    """(e, J) of ``fan`` at q by cubic Hermite interpolation on the nodes."""
+    n = len(fan.e)
+    s = (q - fan.q_tail) / fan.dq
+    i = xp.clip(xp.floor(s), 0, n - 2).astype(xp.int32)
+    t = s - i
+    E, dE = xp.asarray(fan.e, dt), xp.asarray(fan.de, dt)
+    Jn, dJn = xp.asarray(fan.J, dt), xp.asarray(fan.dJ, dt)
+    t2, t3 = t * t, t * t * t
+    h00, h10 = 2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t
+    h01, h11 = -2 * t3 + 3 * t2, t3 - t2
+    h = fan.dq
+    e = h00 * E[i] + h10 * h * dE[i] + h01 * E[i + 1] + h11 * h * dE[i + 1]
+    J = h00 * Jn[i] + h10 * h * dJn[i] + h01 * Jn[i + 1] + h11 * h * dJn[i + 1]
+    return e, J
+
+
+def _gfan_state(fan: _GFan, q, xp, dt):
+    e, J = _hermite(fan, q, xp, dt)
+    rho = xp.exp(q)
+    p = fan.mat.pressure_raw(rho, e)
+    c2 = fan.mat.sound_speed_sq(rho, e, p)
+    c = xp.sqrt(xp.maximum(c2, 0.0))
+    u = fan.u0 + fan.sign * J
+    return rho, u, p, e, c
+
+
+def _gfan(xi, fan: _GFan, head, tail, dt, xp):
+    """A general fan sampled at xi: the q with u + sign·c = xi by 64 bisections (ξ is monotone
+    in q), then one Newton step whose slope carries d(state)/dξ for gradients."""
+    lo_x, hi_x = (head, tail) if fan.sign < 0 else (tail, head)
+    xc = xp.clip(xi, lo_x, hi_x)
+    qK = fan.q_tail + fan.dq * (len(fan.e) - 1)
+    xi_of = lambda q: (lambda st: st[1] + fan.sign * st[4])(_gfan_state(fan, q, xp, dt))
+    lo = xp.full(xc.shape, fan.q_tail, dtype=dt)
+    hi = xp.full(xc.shape, qK, dtype=dt)
+    target = jax.lax.stop_gradient(xc) if xp is jnp else xc
+
+    def body(_, lh):
+        lo, hi = lh
+        mid = 0.5 * (lo + hi)
+        up = fan.sign * (xi_of(mid) - target) > 0.0
+        return xp.where(up, lo, mid), xp.where(up, mid, hi)
+
+    if xp is jnp:
+        lo, hi = jax.lax.fori_loop(0, 64, body, (lo, hi))
+        qb = jax.lax.stop_gradient(0.5 * (lo + hi))
+        dh = 1e-6 * fan.dq
+        slope = jax.lax.stop_gradient((xi_of(qb + dh) - xi_of(qb - dh)) / (2 * dh))
+        q = qb - (xi_of(qb) - xc) / slope
+    else:
+        for k in range(64):
+            lo, hi = body(k, (lo, hi))
+        q = 0.5 * (lo + hi)
+    q = xp.clip(q, fan.q_tail, qK)
+    rho, u, p, e, _ = _gfan_state(fan, q, xp, dt)
+    return (xp.asarray(rho).astype(dt), xp.asarray(u).astype(dt), xp.asarray(p).astype(dt),
+            xp.asarray(e).astype(dt))
+
+
+# ---------------------------------------------------------------------------------------------
 # Sampling (jax.numpy, traceable)
 # ---------------------------------------------------------------------------------------------
 
@@ -511,6 +943,11 @@ def _sample_xi(sol: RiemannSolution, xi, dt, xp):
     fans = {}
     for sign, key in ((-1.0, "L"), (+1.0, "R")):
         rho0 = sol.rho_L if key == "L" else sol.rho_R
+        gfan = sol.fans[0 if key == "L" else 1] if sol.fans else None
+        if gfan is not None:
+            head, tail = (b0, b1) if key == "L" else (b5, b4)
+            fans[key] = _gfan(xi, gfan, head, tail, dt, xp)
+            continue
         if rho0 > 0.0:
             mat = sol.mat_L if key == "L" else sol.mat_R
             u0 = sol.u_L if key == "L" else sol.u_R

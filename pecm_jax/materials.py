@@ -48,6 +48,7 @@ The implementations:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import ClassVar
 
@@ -649,12 +650,13 @@ def eos_from_params(kind: str, params: dict, *, no_tension: bool, name: str = ""
     if extra:
         raise EOSParameterError(f"eos {kind!r}: unknown parameter(s) {sorted(extra)}; allowed: "
                                 f"{sorted(allowed)}", sorted(extra)[0])
-    required = [k for k in allowed if k not in params and not (cls is Material and k != "gamma")
-                and not (cls is Tait and k == "p0") and not (cls is StiffenedGas and k == "p_inf")]
+    required = [k for k in sorted(allowed) if k not in params
+                and cls.__dataclass_fields__[k].default is dataclasses.MISSING]
     if required:
-        k = sorted(required)[0]
+        k = required[0]
         lo, strict, unit, meaning = cls.PARAMS[k]
-        raise EOSParameterError(f"eos {kind!r}: parameter {k} ({meaning}, {unit}) missing", k)
+        raise EOSParameterError(f"eos {kind!r}: parameter {k} ({meaning}, {_unit_text(unit)}) "
+                                "missing", k)
     return cls(**params, no_tension=no_tension, name=name)
 
 

@@ -22,7 +22,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .integrate import Model
-from .materials import Material, check_state
+from .kernels import get_kernel
+from .materials import EOS, EOS_KINDS, EOSParameterError, Material, eos_from_params
 from .neighbours import capacity_for
 from .scheme import TABLE_III, Options, Params
 from .state import Clouds, MaterialTable
@@ -66,15 +67,16 @@ class District:
     name: str = ""
 
     @classmethod
-    def make(cls, material: Material, rho, v=0.0, e=None, p=None, name="", where="district"):
-        if not isinstance(material, Material):
-            raise SceneError(f"{where}: material must be a pecm_jax.Material, got {material!r}")
+    def make(cls, material: EOS, rho, v=0.0, e=None, p=None, name="", where="district"):
+        if not isinstance(material, EOS):
+            raise SceneError(f"{where}: material must be a pecm_jax.Material or another "
+                             f"pecm_jax.materials.EOS, got {material!r}")
         rho = _num(rho, where, "rho")
         v = _num(v, where, "v")
         e = _num(e, where, "e", allow_none=True)
         p = _num(p, where, "p", allow_none=True)
         try:
-            e, p = check_state(material, rho, e, p, where=where)
+            e, p = material.check_state(rho, e, p, where=where)
         except ValueError as err:
             raise SceneError(str(err)) from None
         return cls(material, rho, v, e, p, name)
@@ -191,22 +193,112 @@ class Setup:
         return self.n_left + self.n_right
 
 
-def _material_from_toml(tab, where) -> Material:
+# Units. A dimensional value in a scene file is a plain number (SI) or a string "<number> <unit>".
+# A scene uses one system: SI (with its decimal prefixes) or the shock-physics g-cm-us system;
+# plain numbers count as SI, so a plain number beside a g-cm-us string is a mixed-units error.
+_DIMENSION_OF_UNIT = {"kg/m^3": "density", "m/s": "velocity", "Pa": "pressure",
+                      "J/kg": "specific energy", "m^2/s^2": "specific energy", "1": "dimensionless",
+                      "s": "time", "m": "length"}
+_UNITS = {  # unit -> (dimension, factor to SI, system)
+    "kg/m^3": ("density", 1.0, "SI"), "g/cm^3": ("density", 1e3, "g-cm-us"),
+    "m/s": ("velocity", 1.0, "SI"), "km/s": ("velocity", 1e3, "SI"),
+    "mm/us": ("velocity", 1e3, "SI"), "cm/us": ("velocity", 1e4, "g-cm-us"),
+    "Pa": ("pressure", 1.0, "SI"), "kPa": ("pressure", 1e3, "SI"), "MPa": ("pressure", 1e6, "SI"),
+    "GPa": ("pressure", 1e9, "SI"), "Mbar": ("pressure", 1e11, "g-cm-us"),
+    "kbar": ("pressure", 1e8, "g-cm-us"),
+    "J/kg": ("specific energy", 1.0, "SI"), "kJ/kg": ("specific energy", 1e3, "SI"),
+    "MJ/kg": ("specific energy", 1e6, "SI"), "m^2/s^2": ("specific energy", 1.0, "SI"),
+    "km^2/s^2": ("specific energy", 1e6, "SI"),
+    "Mbar*cm^3/g": ("specific energy", 1e8, "g-cm-us"), "cm^2/us^2": ("specific energy", 1e8,
+                                                                      "g-cm-us"),
+    "s": ("time", 1.0, "SI"), "us": ("time", 1e-6, "SI"), "ms": ("time", 1e-3, "SI"),
+    "m": ("length", 1.0, "SI"), "mm": ("length", 1e-3, "SI"), "cm": ("length", 1e-2, "g-cm-us"),
+}
+_SI_UNIT = {"density": "kg/m^3", "velocity": "m/s", "pressure": "Pa",
+            "specific energy": "J/kg", "time": "s", "length": "m"}
+
+
+class _Units:
+    """Collects the unit system of every dimensional value of one scene file."""
+
+    def __init__(self, source):
+        self.source = source
+        self.seen = []            # (where.key, system, unit)
+
+    def value(self, val, dim, where, key):
+        """SI float of ``val`` (a number, or "<number> <unit>" of dimension ``dim``)."""
+        if isinstance(val, str) and dim != "dimensionless":
+            parts = val.split()
+            if len(parts) != 2:
+                raise SceneError(f"{where}: {key} must be a number or '<number> <unit>', got "
+                                 f"{val!r}")
+            num, unit = parts
+            try:
+                x = float(num)
+            except ValueError:
+                raise SceneError(f"{where}.{key}: {num!r} is not a number") from None
+            unit = unit.replace("µ", "u").replace("**", "^")
+            if unit not in _UNITS:
+                known = sorted(u for u, (d, _, _) in _UNITS.items() if d == dim)
+                raise SceneError(f"{where}.{key}: unknown unit {unit!r} for a {dim}; known: "
+                                 f"{known}")
+            udim, factor, system = _UNITS[unit]
+            if udim != dim:
+                raise SceneError(f"{where}.{key}: {val!r} is a {udim}, but {key} is a {dim} "
+                                 f"({_SI_UNIT[dim]})")
+            if dim not in ("time", "length"):       # times and lengths mix freely
+                self.seen.append((f"{where}.{key}", system, unit))
+            return _num(x * factor, where, key)
+        if dim not in ("dimensionless", "time", "length") and val is not None:
+            self.seen.append((f"{where}.{key}", "SI", "plain number = " + _SI_UNIT[dim]))
+        return val
+
+    def check(self):
+        systems = {}
+        for loc, system, unit in self.seen:
+            systems.setdefault(system, (loc, unit))
+        if len(systems) > 1:
+            (s1, (l1, u1)), (s2, (l2, u2)) = sorted(systems.items())[:2]
+            raise SceneError(f"{self.source}: mixed units: {l1} is in {s1} ({u1}) but {l2} is in "
+                             f"{s2} ({u2}); write every dimensional value of a scene in one "
+                             f"system (plain numbers are SI)")
+
+
+def _material_from_toml(tab, where, units: _Units | None = None) -> EOS:
+    units = units or _Units(where)
     if not isinstance(tab, dict):
-        raise SceneError(f"{where}: must be a table with gamma (and c0sq, rho0, no_tension)")
-    extra = set(tab) - {"gamma", "c0sq", "rho0", "no_tension", "name"}
-    if extra:
-        raise SceneError(f"{where}: unknown key(s) {sorted(extra)}")
-    if "gamma" not in tab:
-        raise SceneError(f"{where}.gamma: missing")
+        raise SceneError(f"{where}: must be a table: eos = one of {sorted(EOS_KINDS)} (default "
+                         "'paper': gamma, c0sq, rho0), its parameters, no_tension, name")
+    tab = dict(tab)
+    kind = tab.pop("eos", "paper")
+    if kind not in EOS_KINDS:
+        raise SceneError(f"{where}.eos: unknown eos {kind!r}; known: {sorted(EOS_KINDS)}")
+    cls = EOS_KINDS[kind]
+    name = tab.pop("name", "")
+    if "no_tension" in tab and not isinstance(tab["no_tension"], bool):
+        raise SceneError(f"{where}.no_tension: must be true or false, got {tab['no_tension']!r}")
+    default_nt = cls.__dataclass_fields__["no_tension"].default
+    no_tension = tab.pop("no_tension", default_nt)
+    if kind == "paper" and "gamma" not in tab:
+        raise SceneError(f"{where}.gamma: missing (eos 'paper': gamma, c0sq, rho0)")
+    params = {}
+    for key, val in tab.items():
+        if key not in cls.PARAMS or (kind == "ideal_gas" and key != "gamma"):
+            allowed = ["gamma"] if kind == "ideal_gas" else sorted(cls.PARAMS)
+            raise SceneError(f"{where}: unknown key(s) [{key!r}] for eos {kind!r}; allowed: "
+                             f"{allowed + ['eos', 'name', 'no_tension']}")
+        unit = cls.PARAMS[key][2]
+        params[key] = units.value(val, _DIMENSION_OF_UNIT.get(unit, "dimensionless"), where, key)
     try:
-        return Material(gamma=tab["gamma"], c0sq=tab.get("c0sq", 0.0), rho0=tab.get("rho0", 0.0),
-                        no_tension=bool(tab.get("no_tension", False)), name=tab.get("name", ""))
+        return eos_from_params(kind, params, no_tension=no_tension, name=name)
+    except EOSParameterError as err:
+        raise SceneError(f"{where}: {err}") from None
     except (ValueError, TypeError) as err:
         raise SceneError(f"{where}: {err}") from None
 
 
-def _district_from_toml(tab, where) -> District:
+def _district_from_toml(tab, where, units: _Units | None = None) -> District:
+    units = units or _Units(where)
     if not isinstance(tab, dict):
         raise SceneError(f"{where}: missing or not a table")
     extra = set(tab) - {"rho", "v", "e", "p", "material", "name"}
@@ -215,9 +307,11 @@ def _district_from_toml(tab, where) -> District:
     for key in ("rho", "material"):
         if key not in tab:
             raise SceneError(f"{where}.{key}: missing")
-    mat = _material_from_toml(tab["material"], f"{where}.material")
-    return District.make(mat, tab["rho"], tab.get("v", 0.0), tab.get("e"), tab.get("p"),
-                         name=tab.get("name", ""), where=where)
+    mat = _material_from_toml(tab["material"], f"{where}.material", units)
+    dims = {"rho": "density", "v": "velocity", "e": "specific energy", "p": "pressure"}
+    vals = {k: units.value(tab.get(k), dims[k], where, k) for k in dims}
+    return District.make(mat, vals["rho"], 0.0 if vals["v"] is None else vals["v"], vals["e"],
+                         vals["p"], name=tab.get("name", ""), where=where)
 
 
 def scene_from_dict(d: dict, source: str = "python") -> Scene:
@@ -230,9 +324,15 @@ def scene_from_dict(d: dict, source: str = "python") -> Scene:
     for key in ("t_end", "left", "right"):
         if key not in d:
             raise SceneError(f"{source}: key {key!r} missing")
-    left = _district_from_toml(d["left"], f"{source}: [left]")
-    right = _district_from_toml(d["right"], f"{source}: [right]")
+    units = _Units(source)
+    left = _district_from_toml(d["left"], f"{source}: [left]", units)
+    right = _district_from_toml(d["right"], f"{source}: [right]", units)
+    t_end = units.value(d["t_end"], "time", source, "t_end")
+    interface = units.value(d.get("interface", 0.0), "length", source, "interface")
     num = dict(d.get("numerics", {}))
+    if "dx" in num:
+        num["dx"] = units.value(num["dx"], "length", f"{source}: [numerics]", "dx")
+    units.check()
     dom = dict(d.get("domain", {}))
     extra = set(dom) - {"extent", "spacing", "margin_supports", "min_clouds"}
     if extra:
@@ -254,8 +354,8 @@ def scene_from_dict(d: dict, source: str = "python") -> Scene:
         if key in dom:
             kw[key] = dom[key]
     try:
-        return Scene(name=name, left=left, right=right, t_end=d["t_end"],
-                     interface=d.get("interface", 0.0), params=tuple(sorted(params.items())),
+        return Scene(name=name, left=left, right=right, t_end=t_end,
+                     interface=interface, params=tuple(sorted(params.items())),
                      options=tuple(sorted(options.items())), description=d.get("description", ""),
                      source=source, **kw)
     except TypeError as err:
@@ -345,7 +445,13 @@ def build(scene: Scene, method: str = "pecm", *, dx: float | None = None,
                               f"t_end = {scene.t_end} (needs {need_l:.4g} left, {need_r:.4g} right)")
         except ImportError:  # pragma: no cover
             pass
-    n_g = int(math.ceil(2.0 * scene.h0_over_dx)) + 1
+    opts = Options(method=method, n_c=scene.n_c, **dict(scene.options))
+    kernel = get_kernel(opts.kernel)
+    if kernel.support != 2.0:
+        raise SceneError(f"kernel {kernel.name!r} has support {kernel.support:g} h; the pair engine "
+                         "searches within 2 h (neighbours.find_pairs), so only support-2 kernels run")
+    # ghosts: enough clouds beyond each end to fill one kernel support of the edge cloud
+    n_g = int(math.ceil(kernel.support * scene.h0_over_dx)) + 1
     kl = np.arange(n_l + n_g)[::-1]
     kr = np.arange(n_r + n_g)
     xl = x0 - (kl + 0.5) * dxl
@@ -368,8 +474,8 @@ def build(scene: Scene, method: str = "pecm", *, dx: float | None = None,
     if target < n_tot:
         raise SceneError(f"pad_to={target} is smaller than the {n_tot} clouds of the scene")
     clouds = clouds.pad_to(target)
-    opts = Options(method=method, n_c=scene.n_c, **dict(scene.options))
-    kh = k_half if k_half is not None else capacity_for(max(h0l / dxl, h0r / dxr))
+    kh = k_half if k_half is not None else capacity_for(max(h0l / dxl, h0r / dxr),
+                                                        support=kernel.support)
     model = Model(mats=MaterialTable.from_materials(materials, dtype),
                   t_end=jnp.asarray(scene.t_end, dtype), opts=opts, k_half=kh, check=check)
     prm = Params.make(dtype=dtype, **dict(scene.params))

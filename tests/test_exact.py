@@ -328,7 +328,7 @@ def test_initial_vacuum_right_ideal_gas():
 
 
 def test_initial_vacuum_left_stiffened():
-    m = Material(gamma=3.0, c0sq=3.6e6, rho0=1800.0)
+    m = Material(gamma=3.0, c0sq=3.6e6, rho0=1800.0, no_tension=True)
     sol = solve(m, 0.0, 0.0, 0.0, m, 2500.0, 100.0, 3.5e10)
     P = m.p_inf
     rc = 2500.0 * (P / (3.5e10 + P)) ** (1 / 3)
@@ -341,7 +341,7 @@ def test_initial_vacuum_left_stiffened():
 
 def test_cold_sides_separating():
     # both sides at p = 0 (Model 3's right material), pulled apart: free surfaces at u_K
-    m = Material(gamma=5.0, c0sq=1.5e7, rho0=2.0e4)
+    m = Material(gamma=5.0, c0sq=1.5e7, rho0=2.0e4, no_tension=True)
     sol = solve(m, 2.0e4, -10.0, 0.0, m, 2.0e4, 10.0, 0.0)
     assert sol.vacuum and sol.u_free_L == -10.0 and sol.u_free_R == 10.0
     assert sol.rho_star_L == 2.0e4
@@ -356,7 +356,11 @@ def test_allow_tension_expands_to_zero_density():
     # mild separation: with tension allowed the star pressure may go negative
     sol = solve(m, 2500.0, -700.0, 1e8, m, 2500.0, 700.0, 1e8, allow_tension=True)
     assert not sol.vacuum and -m.p_inf < sol.p_star < 0.0
-    assert solve(m, 2500.0, -700.0, 1e8, m, 2500.0, 700.0, 1e8).vacuum
+    assert solve(m, 2500.0, -700.0, 1e8, m, 2500.0, 700.0, 1e8, allow_tension=False).vacuum
+    # the default follows the materials: tension without the floor, vacuum with it
+    assert not solve(m, 2500.0, -700.0, 1e8, m, 2500.0, 700.0, 1e8).vacuum
+    mf = Material(gamma=3.0, c0sq=3.6e6, rho0=1800.0, no_tension=True)
+    assert solve(mf, 2500.0, -700.0, 1e8, mf, 2500.0, 700.0, 1e8).vacuum
 
 
 # ------------------------------------------------------------------------------------------
