@@ -745,7 +745,8 @@ def _solve_general(common, mat_L, mat_R, allow_tension):
     sL = _GSide(mat_L, rL, uL, pL, eL, -1.0, stop_of(mat_L))
     sR = _GSide(mat_R, rR, uR, pR, eR, +1.0, stop_of(mat_R))
     # common floor: the higher of the two sides' lowest pressures (0 with no tension)
-    floor_of = lambda s, stop: 0.0 if stop is not None else s.iso.p_end
+    floor_of = lambda s, stop: (0.0 if stop is not None else
+                                min(s.iso.p_end, 0.0) if s.iso.reason == "span" else s.iso.p_end)
     p_floor = max(floor_of(sL, stop_of(mat_L)), floor_of(sR, stop_of(mat_R)))
     common = {**common, "p_floor": p_floor}
     du = uR - uL
@@ -948,7 +949,7 @@ def _sample_xi(sol: RiemannSolution, xi, dt, xp):
             head, tail = (b0, b1) if key == "L" else (b5, b4)
             fans[key] = _gfan(xi, gfan, head, tail, dt, xp)
             continue
-        if rho0 > 0.0:
+        if rho0 > 0.0 and not sol.fans:
             mat = sol.mat_L if key == "L" else sol.mat_R
             u0 = sol.u_L if key == "L" else sol.u_R
             p0 = sol.p_L if key == "L" else sol.p_R

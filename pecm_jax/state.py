@@ -130,9 +130,9 @@ class MaterialTable(eqx.Module):
         return jnp.stack([jnp.asarray(m.no_tension) for m in self.rows])
 
     def _groups(self):
-        groups = {}
+        groups = {}        # rows of one kind and equal static fields (name) share one evaluation
         for i, m in enumerate(self.rows):
-            groups.setdefault(type(m), []).append(i)
+            groups.setdefault(jax.tree_util.tree_structure(m), []).append(i)
         return list(groups.items())
 
     def _evaluate(self, fn, material, *arrays):
