@@ -168,15 +168,16 @@ def test_table_mixed_kinds_under_jit_vmap_grad():
     t2 = jax.tree_util.tree_map(lambda a: jnp.stack([a, a]), tab)
     pb, _ = jax.vmap(lambda t: t.pressure_and_sound_speed(rho, e, idx))(t2)
     np.testing.assert_allclose(np.asarray(pb[0]), np.asarray(p), rtol=1e-14)
-    # grad w.r.t. an EOS parameter (copper's c0) through the table: dp/dc0 = 2 ρ0 c0 η/(1−sη)²
+    # grad w.r.t. an EOS parameter (copper's c0) through the table: p_ref and e_ref scale
+    # with c0², so dp/dc0 = (2/c0)(p_ref − G e_ref)
     def f(c0):
         t = MaterialTable(rows=(tab.rows[0], tab.rows[1].__class__(
             rho0=tab.rows[1].rho0, c0=c0, s=tab.rows[1].s, gamma0=tab.rows[1].gamma0,
             no_tension=tab.rows[1].no_tension, name="copper")))
         return t.pressure(rho, e, idx)[2]
     g = float(jax.grad(f)(jnp.asarray(3940.0)))
-    eta = 1 - 8930.0 / 9500.0
-    assert g == pytest.approx(2 * 8930.0 * 3940.0 * eta / (1 - 1.49 * eta) ** 2, rel=1e-12)
+    want = 2.0 / 3940.0 * (COPPER.p_ref(9500.0) - COPPER.G(9500.0) * COPPER.e_ref(9500.0))
+    assert g == pytest.approx(want, rel=1e-12)
     assert tab.n_materials == 2 and tab.no_tension.tolist() == [False, True]
 
 
