@@ -536,7 +536,14 @@ class _Isentrope:
         e_scale = max(abs(e), cK * cK, abs(float(pK)) / rho)
         atol = [1e-15 * e_scale, 1e-15 * cK]
 
+        nfev = [0]
+
         def rhs(q, y):
+            nfev[0] += 1
+            if nfev[0] > 400000:
+                raise ExactSolverError(f"{label}: rarefaction branch: the isentrope integration "
+                                       f"did not finish (stopped near rho = {math.exp(q):.6g} "
+                                       "kg/m^3)")
             r = math.exp(q)
             p = float(mat.pressure_raw(r, y[0]))
             c2 = float(mat.sound_speed_sq(r, y[0], p))
@@ -549,10 +556,31 @@ class _Isentrope:
         def ev_domain(q, y):
             r = math.exp(q)
             p = float(mat.pressure_raw(r, y[0]))
-            return float(mat.sound_speed_sq(r, y[0], p)) / (cK * cK) - 1e-24
+            return float(mat.sound_speed_sq(r, y[0], p)) / (cK * cK) - 1e-16
         ev_domain.terminal = True
 
-        events = [ev_domain] + ([ev_floor] if p_stop is not None else [])
+        # without a floor, follow the isentrope into tension down to −10 ρ_K c_K² at most
+        self.p_tension_limit = -10.0 * rho * cK * cK
+
+        def ev_tension(q, y):
+            return float(mat.pressure_raw(math.exp(q), y[0])) - self.p_tension_limit
+        ev_tension.terminal = True
+        eps = np.finfo(float).eps
+
+        def ev_noise(q, y):
+            """c against its rounding noise (p − p_ref cancels deep in expansion): beyond here
+            the step control would stall; the rest of ∫c dq is closed as for a gas."""
+            r = math.exp(q)
+            e_ = y[0]
+            p = float(mat.pressure_raw(r, e_))
+            dp, de, dG = (float(v) for v in mat.ref_derivatives(r))
+            g, er, pr = float(mat.G(r)), float(mat.e_ref(r)), float(mat.p_ref(r))
+            S = (abs(dp) + abs(dG * (e_ - er)) + abs(g * de) + abs(g * p) / (r * r)
+                 + abs(g) / (r * r) * (abs(pr) + abs(g * (e_ - er))))
+            c2 = float(mat.sound_speed_sq(r, e_, p))
+            return math.sqrt(max(c2, 0.0)) - eps * S / (2e-12 * cK)
+        ev_noise.terminal = True
+        events = [ev_domain, ev_noise] + ([ev_floor] if p_stop is not None else [ev_tension])
         q_lo = self.qK - Q_SPAN
         stops = [math.log(k) for k in mat.kinks if 0.0 < k < rho and math.log(k) > q_lo]
         stops = sorted(stops, reverse=True) + [q_lo]
@@ -572,15 +600,23 @@ class _Isentrope:
             q_end = float(sol.t[-1])
             self.pieces.append((q0, q_end, sol.sol))
             if sol.status == 1:
-                self.reason = "domain" if sol.t_events[0].size else "floor"
+                self.reason = ("domain" if sol.t_events[0].size else
+                               "noise" if sol.t_events[1].size else
+                               "floor" if p_stop is not None else "tension")
                 break
             y0, q0 = list(sol.y[:, -1]), q1
         self.q_end = self.pieces[-1][1]
         e_end, J_end = self.ej(self.q_end)
         self.p_end = float(mat.pressure_raw(math.exp(self.q_end), e_end))
         self.J_end = J_end
-        if self.reason == "domain" and abs(self.p_end) <= 1e-12 * max(abs(float(pK)), rho * cK * cK):
-            self.reason = "span"  # a gas: c -> 0 and p -> 0 together as rho -> 0 (vacuum)
+        if self.reason == "noise":
+            # deep expansion (rho < 1e-3 rho_K): treated as the rho -> 0 limit; else an end
+            self.reason = "span" if self.q_end < self.qK + math.log(1e-3) else "noise"
+        if self.reason == "domain" and (abs(self.p_end) <= 1e-12 * max(abs(float(pK)), rho * cK * cK)
+                                        or self.q_end < self.qK + math.log(1e-3)):
+            # c -> 0 as rho -> 0: a gas (p -> 0), or a stiffened gas in tension (p -> -P);
+            # the rest of the fan to rho = 0 is closed with the exponential rate of c
+            self.reason = "span"
         if self.reason == "span":
             # close ∫ c dq to q = −inf with the exponential rate of c at the end
             c1 = self.c(self.q_end)
@@ -616,8 +652,11 @@ class _Isentrope:
         if self.reason in ("floor", "span") and p <= self.p_end:
             return self.q_end          # the floor event (located to ~1e-16 of p_K), or a gas
                                        # at rho_K e^-200 with p ~ 0
-        if p < self.p_end or (p == self.p_end and self.reason == "domain"):
+        if p < self.p_end or (p == self.p_end and self.reason in ("domain", "tension", "noise")):
             why = {"domain": "c^2 reaches 0 (the end of the EOS's domain)",
+                   "noise": "c^2 is lost in the rounding of the EOS terms",
+                   "tension": f"it reaches the tension limit -10 rho_K c_K^2 = "
+                              f"{self.p_tension_limit:.6g} Pa (no_tension = false)",
                    "floor": "it reaches the no-tension floor",
                    "span": "the gas expands to rho -> 0"}[self.reason]
             raise ExactSolverError(
@@ -666,9 +705,8 @@ class _GSide:
         r_max = mat.rho_max
         for _ in range(400):
             cand = rK + gap
-            if cand >= r_max:
-                cand = rK + 0.5 * (r_max - rK) if hi is None else cand
-                cand = min(cand, r_max * (1.0 - 1e-13))
+            if cand >= r_max:                 # approach the end of the domain geometrically
+                cand = lo + 0.5 * (r_max - lo)
             h = H(cand)
             if h < 0.0:
                 hi = cand
@@ -676,7 +714,7 @@ class _GSide:
             if h == 0.0:
                 return cand
             lo = cand
-            if cand >= r_max * (1.0 - 1e-13):
+            if math.isfinite(r_max) and r_max - cand <= 1e-13 * r_max:
                 break
             gap *= 2.0
         if hi is None:
@@ -694,6 +732,8 @@ class _GSide:
             return math.sqrt((p - self.p) * (1.0 / self.rho - 1.0 / r))
         if self.iso.reason == "span" and p <= self.iso.p_end:
             return self.iso.J_inf
+        if p == self.iso.p_end:
+            return self.iso.J_end
         return self.iso.ej(self.iso.q_at(p, ""))[1]
 
     def after(self, p):
@@ -755,16 +795,25 @@ def _solve_general(common, mat_L, mat_R, allow_tension):
         return sL.f(p) + sR.f(p) + du
 
     def cav(s):
-        """(ρ_cav, e_cav, J at the floor) of side s."""
+        """(ρ_cav, e_cav, J at the floor) of side s; None where the isentrope ends there
+        without a free surface (the end of the EOS's domain, or the tension limit)."""
         if p_floor <= s.iso.p_end and s.iso.reason == "span":
             return 0.0, 0.0, s.iso.J_inf
+        if p_floor <= s.iso.p_end and s.iso.reason in ("domain", "tension", "noise"):
+            return None
         q = s.iso.q_at(p_floor, " (cavitation at the common floor)")
         e, J = s.iso.ej(q)
         return math.exp(q), e, J
 
     cL, cR = cav(sL), cav(sR)
-    g_min = cL[2] + cR[2] + du
+    JL = cL[2] if cL is not None else sL.iso.J_end
+    JR = cR[2] if cR is not None else sR.iso.J_end
+    g_min = JL + JR + du
     if g_min > 0.0:
+        for c_, s_ in ((cL, sL), (cR, sR)):
+            if c_ is None:
+                s_.iso.q_at(p_floor, " (the sides separate faster than this isentrope can "
+                            "expand: no free surface at the common floor)")
         ufL, ufR = uL - cL[2], uR + cR[2]
         ccL = mat_L.c(cL[0], p_floor) if cL[0] > 0.0 else 0.0
         ccR = mat_R.c(cR[0], p_floor) if cR[0] > 0.0 else 0.0
@@ -834,8 +883,19 @@ def _find_root_general(G, p_min, sL, sR, du) -> float:
         scale = max(abs(sL.p), abs(sR.p), sL.rho * sL.c ** 2, sR.rho * sR.c ** 2,
                     sL.rho * du * du, sR.rho * du * du, 1e-300)
         hi = max(lo, 0.0) + scale
-        for _ in range(200):
-            if G(hi) > 0.0:
+        retreats = 0
+        for _ in range(400):
+            try:
+                g_hi = G(hi)
+            except ExactSolverError:
+                # a trial pressure beyond what a wave curve can reach: come back towards lo;
+                # if no pressure above lo can be reached, the wave curve's error stands
+                retreats += 1
+                if retreats > 60 or hi - lo <= 1e-12 * abs(hi):
+                    raise
+                hi = lo + 0.5 * (hi - lo)
+                continue
+            if g_hi > 0.0:
                 break
             lo, hi = hi, 2.0 * hi + scale
         else:
@@ -983,39 +1043,28 @@ def _sample_xi(sol: RiemannSolution, xi, dt, xp):
 # The paper's models, Sod, Noh
 # ---------------------------------------------------------------------------------------------
 
-# Table II: (c0², ρ0, γ) left / right; Table I: (ρ, e, p, u) left / right.
-_TABLE_II = {
-    1: ((3.6e6, 1.8e3, 3.0), (3.6e6, 1.8e3, 3.0)),
-    2: ((2.25e6, 2.0e3, 3.0), (2.5e7, 2.0e4, 5.0)),
-    3: ((0.0, 0.0, 3.0), (1.5e7, 2.0e4, 5.0)),
-    4: ((0.0, 0.0, 1.5), (2.5e7, 2.0e4, 5.0)),
-    5: ((3.6e6, 1.8e3, 3.0), (2.5e6, 1.6e3, 6.0)),
-}
-_TABLE_I = {
-    1: ((2.5e3, 6.496e6, 3.5e10, 1.5e3), (2.5e3, 6.496e6, 3.5e10, -1.5e3)),
-    2: ((2.0e3, 5.0e6, 2.0e10, 2.0e3), (2.0e4, 2.5e5, 2.0e10, 2.0e3)),
-    3: ((2.5e3, 7.0e6, 3.5e10, 0.0), (2.0e4, 0.0, 0.0, 0.0)),
-    4: ((2.0e-1, 1.0e7, 1.0e6, 0.0), (2.0e4, 2.5e5, 2.0e10, -1.5e3)),
-    5: ((2.5e3, 6.496e6, 3.5e10, -7.0e3), (2.0e3, 2.4e6, 2.5e10, 7.0e3)),
-}
-
-
-def paper_model(n: int, *, no_tension: bool = True) -> dict:
+def paper_model(n: int, *, no_tension: bool | None = None) -> dict:
     """Keyword arguments of :func:`solve` for the paper's model n (Tables I–II), x0 = 0.
 
-    Both e and p of Table I are passed, so they are checked against the EOS.
+    The single source of Tables I–II is the scene files ``pecm_jax/scenes/model{n}.toml`` (what
+    the solver runs); ``tests/test_exact.py`` checks them against the paper's printed tables.
+    Both e and p of Table I are passed, so they are checked against the EOS. ``no_tension``
+    overrides the files' floor (``no_tension = true`` for every material: the convention of
+    ``docs/exact.md``, the same in runs and exact solutions).
     """
-    if n not in _TABLE_I:
+    if n not in (1, 2, 3, 4, 5):
         raise ValueError(f"paper models are 1..5, got {n!r}")
+    from .scene import load_scene
+    sc = load_scene(f"model{n}")
     args = {}
-    for k, key in ((0, "L"), (1, "R")):
-        c0sq, rho0, gamma = _TABLE_II[n][k]
-        rho, e, p, u = _TABLE_I[n][k]
-        mat = Material(gamma=gamma, c0sq=c0sq, rho0=rho0, no_tension=no_tension,
-                       name=f"model{n}-{'left' if k == 0 else 'right'}")
-        args.update({f"mat_{key}": mat, f"rho_{key}": rho, f"u_{key}": u, f"p_{key}": p,
-                     f"e_{key}": e})
-    args["x0"] = 0.0
+    for key, d, side in (("L", sc.left, "left"), ("R", sc.right, "right")):
+        mat = d.material
+        mat = Material(gamma=mat.gamma, c0sq=mat.c0sq, rho0=mat.rho0,
+                       no_tension=mat.no_tension if no_tension is None else no_tension,
+                       name=f"model{n}-{side}")
+        args.update({f"mat_{key}": mat, f"rho_{key}": d.rho, f"u_{key}": d.v, f"p_{key}": d.p,
+                     f"e_{key}": d.e})
+    args["x0"] = sc.interface
     return args
 
 

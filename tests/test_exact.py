@@ -275,6 +275,43 @@ def test_model_star_states_reference():
     assert not PAPER[4].waves[2].cavitates
 
 
+# Tables I–II as printed in the paper (shared/paper/pecm-code-verification.txt):
+# Table II (c0², ρ0, γ) left / right; Table I (ρ, e, p, u) left / right.
+PRINTED_TABLE_II = {
+    1: ((3.6e6, 1.8e3, 3.0), (3.6e6, 1.8e3, 3.0)),
+    2: ((2.25e6, 2.0e3, 3.0), (2.5e7, 2.0e4, 5.0)),
+    3: ((0.0, 0.0, 3.0), (1.5e7, 2.0e4, 5.0)),
+    4: ((0.0, 0.0, 1.5), (2.5e7, 2.0e4, 5.0)),
+    5: ((3.6e6, 1.8e3, 3.0), (2.5e6, 1.6e3, 6.0)),
+}
+PRINTED_TABLE_I = {
+    1: ((2.5e3, 6.496e6, 3.5e10, 1.5e3), (2.5e3, 6.496e6, 3.5e10, -1.5e3)),
+    2: ((2.0e3, 5.0e6, 2.0e10, 2.0e3), (2.0e4, 2.5e5, 2.0e10, 2.0e3)),
+    3: ((2.5e3, 7.0e6, 3.5e10, 0.0), (2.0e4, 0.0, 0.0, 0.0)),
+    4: ((2.0e-1, 1.0e7, 1.0e6, 0.0), (2.0e4, 2.5e5, 2.0e10, -1.5e3)),
+    5: ((2.5e3, 6.496e6, 3.5e10, -7.0e3), (2.0e3, 2.4e6, 2.5e10, 7.0e3)),
+}
+
+
+@pytest.mark.parametrize("n", range(1, 6))
+def test_scene_files_are_the_papers_tables(n):
+    """The scene files are the one source of Tables I–II (exact.paper_model reads them): they
+    equal the printed tables, and every material holds no tension (the floor convention)."""
+    import pecm_jax as pj
+    sc = pj.load_scene(f"model{n}")
+    kw = paper_model(n)
+    for k, (d, key) in enumerate(((sc.left, "L"), (sc.right, "R"))):
+        c0sq, rho0, gamma = PRINTED_TABLE_II[n][k]
+        rho, e, p, u = PRINTED_TABLE_I[n][k]
+        m = d.material
+        assert (m.c0sq, m.rho0, m.gamma) == (c0sq, rho0, gamma)
+        assert (d.rho, d.e, d.p, d.v) == (rho, e, p, u)
+        assert m.no_tension is True and kw[f"mat_{key}"].no_tension is True
+        assert (kw[f"rho_{key}"], kw[f"e_{key}"], kw[f"p_{key}"], kw[f"u_{key}"]) == (rho, e, p, u)
+    # the exact solution the runs are compared with is the one of the paper model
+    assert sc.exact().p_star == solve(**kw).p_star and sc.exact().p_floor == 0.0
+
+
 def test_paper_models_validate_energy():
     # Table I gives e and p; they are consistent with the EOS of Table II
     for n in range(1, 6):
@@ -507,3 +544,233 @@ def test_consistent_energy_accepted_and_p_from_e():
     with pytest.raises(ValueError, match="negative"):
         # p = 0 with e that makes the EOS pressure negative (rho < rho0, tension)
         solve(m, 1000.0, 0.0, None, m, 1800.0, 0.0, 0.0, e_L=0.0)
+
+
+# ------------------------------------------------------------------------------------------
+# The general solver (any EOS of the form p = p_ref + Γρ(e − e_ref))
+# ------------------------------------------------------------------------------------------
+
+from scipy.integrate import solve_ivp  # noqa: E402
+
+from pecm_jax.exact import ExactSolverError  # noqa: E402
+from pecm_jax.materials import EOS, JWL, MieGruneisen, Tait  # noqa: E402
+
+COPPER = MieGruneisen(rho0=8930.0, c0=3940.0, s=1.49, gamma0=2.0, name="copper")
+COPPER_T = MieGruneisen(rho0=8930.0, c0=3940.0, s=1.49, gamma0=2.0, no_tension=False,
+                        name="copper, tension")
+AL = MieGruneisen(rho0=2703.0, c0=5240.0, s=1.40, gamma0=1.97, name="aluminium")
+PBX = JWL(A=852.4e9, B=18.02e9, R1=4.6, R2=1.3, omega=0.38, rho0=1840.0, name="PBX-9404")
+WATER = Tait(rho0=998.0, B=3.31e8, n=7.15, gamma0=0.11, p0=1.0e5, name="water")
+E_PBX = 10.2e9 / 1840.0
+RHO_CU_SHOCKED, E_CU_SHOCKED = COPPER.hugoniot(500.0)[0], 0.5 * 500.0 ** 2
+
+
+def _args(sol):
+    return dict(mat_L=sol.mat_L, rho_L=sol.rho_L, u_L=sol.u_L, p_L=sol.p_L, mat_R=sol.mat_R,
+                rho_R=sol.rho_R, u_R=sol.u_R, p_R=sol.p_R, x0=sol.x0)
+
+
+SHIPPED = {name: pj_scene.exact() for name, pj_scene in
+           ((n, __import__("pecm_jax").load_scene(n)) for n in
+            ("model1", "model2", "model3", "model4", "model5", "sod", "noh"))}
+CLOSED = {**SHIPPED, **{f"toro{n}": s for n, s in TOROS.items()}}
+
+
+@pytest.mark.parametrize("name", sorted(CLOSED))
+def test_general_solver_reproduces_the_closed_form(name):
+    """≤ 1e-10 on every shipped scene and Toro 1–5: star state, wave speeds, sampled fields."""
+    a = CLOSED[name]
+    b = solve(**_args(a), method="general")
+    assert not a.fans and b.fans                          # really two different code paths
+    assert [w.kind for w in b.waves] == [w.kind for w in a.waves] and b.vacuum == a.vacuum
+    ps = max(abs(a.p_L), abs(a.p_R), abs(a.p_star))
+    us = max(abs(a.u_L), abs(a.u_R), a.mat_L.c(a.rho_L, a.p_L), a.mat_R.c(a.rho_R, a.p_R))
+    assert abs(b.p_star - a.p_star) <= 1e-10 * ps
+    for x, y, sc in ((a.u_star_L, b.u_star_L, us), (a.u_star_R, b.u_star_R, us),
+                     (a.rho_star_L, b.rho_star_L, a.rho_L), (a.rho_star_R, b.rho_star_R, a.rho_R)):
+        assert abs(x - y) <= 1e-10 * sc, (x, y)
+    for x, y in zip(a.xi_bounds, b.xi_bounds):
+        assert (x == y) if not math.isfinite(x) else abs(x - y) <= 1e-10 * us
+    w = 1.2 * max(abs(a.min_speed()), abs(a.max_speed()))
+    xi = np.linspace(-w, w, 1201) + 1e-7 * w              # off the wave boundaries
+    sa, sb = a.sample(a.x0 + xi, 1.0), b.sample(b.x0 + xi, 1.0)
+    np.testing.assert_array_equal(sa["region"], sb["region"])
+    for k in ("rho", "v", "p", "e"):
+        fin = np.isfinite(sa[k])
+        np.testing.assert_array_equal(fin, np.isfinite(sb[k]))
+        scale = np.max(np.abs(sa[k][fin]))
+        assert np.max(np.abs(sa[k][fin] - sb[k][fin])) <= 1e-10 * scale, k
+
+
+GENERAL = {
+    "copper_impact": solve(COPPER, 8930.0, 500.0, 0.0, COPPER, 8930.0, -500.0, 0.0),
+    "al_on_copper": solve(AL, 2703.0, 2000.0, 0.0, COPPER, 8930.0, 0.0, 0.0),
+    "jwl_copper": solve(PBX, 1840.0, 0.0, None, COPPER, 8930.0, 0.0, 0.0, e_L=E_PBX),
+    "jwl_jwl_collision": solve(PBX, 1840.0, 800.0, None, PBX, 1000.0, -800.0, None,
+                               e_L=E_PBX, e_R=3e6),
+    "copper_release_cavitating": solve(COPPER, RHO_CU_SHOCKED, -600.0, None, COPPER,
+                                       RHO_CU_SHOCKED, 600.0, None, e_L=E_CU_SHOCKED,
+                                       e_R=E_CU_SHOCKED),
+    "copper_into_jwl": solve(COPPER, RHO_CU_SHOCKED, 0.0, None, PBX, 300.0, 0.0, None,
+                             e_L=E_CU_SHOCKED, e_R=2e6),
+    "water_copper": solve(WATER, 1100.0, 300.0, None, COPPER, 8930.0, 0.0, 0.0,
+                          e_L=float(WATER.e_ref(1100.0))),
+    "water_release": solve(WATER, 1100.0, -20.0, None, WATER, 1100.0, 20.0, None,
+                           e_L=float(WATER.e_ref(1100.0)), e_R=float(WATER.e_ref(1100.0))),
+}
+G_SHOCKS = [(n, s, w) for n, s in GENERAL.items() for w in (s.waves[0], s.waves[2])
+            if w.kind == "shock"]
+G_FANS = [(n, s, w) for n, s in GENERAL.items() for w in (s.waves[0], s.waves[2])
+          if w.kind == "rarefaction"]
+
+
+def test_general_cases_have_the_expected_waves():
+    kinds = {n: (s.waves[0].kind, s.waves[2].kind, s.vacuum) for n, s in GENERAL.items()}
+    assert kinds["copper_impact"] == ("shock", "shock", False)
+    assert kinds["jwl_copper"] == ("rarefaction", "shock", False)
+    assert kinds["copper_release_cavitating"] == ("rarefaction", "rarefaction", True)
+    assert kinds["copper_into_jwl"] == ("rarefaction", "shock", False)
+    assert len(G_SHOCKS) >= 8 and len(G_FANS) >= 5
+
+
+@pytest.mark.parametrize("name,sol,w", G_SHOCKS, ids=[f"{n}-{w.side}" for n, _, w in G_SHOCKS])
+def test_general_rankine_hugoniot(name, sol, w):
+    left = w.side == "left"
+    pre = (sol.rho_L, sol.u_L, sol.p_L, sol.e_L) if left else (sol.rho_R, sol.u_R, sol.p_R,
+                                                              sol.e_R)
+    post = ((sol.rho_star_L, sol.u_star, sol.p_star, sol.e_star_L) if left else
+            (sol.rho_star_R, sol.u_star, sol.p_star, sol.e_star_R))
+    mat = sol.mat_L if left else sol.mat_R
+    assert max(rh_residuals(*pre, *post, w.speed)) <= 1e-12
+    assert post[3] == pytest.approx(mat.e(post[0], post[2]), rel=1e-14, abs=1e-9)
+    c_pre, c_post = mat.c(pre[0], pre[2]), mat.c(post[0], post[2])
+    if left:
+        assert pre[1] - c_pre > w.speed > post[1] - c_post
+    else:
+        assert pre[1] + c_pre < w.speed < post[1] + c_post
+
+
+def test_mie_gruneisen_shock_from_rest_is_us_c0_plus_s_up():
+    sol = GENERAL["copper_impact"]
+    up = 500.0
+    assert sol.u_star == 0.0 or abs(sol.u_star) <= 1e-9
+    assert -sol.waves[0].speed + up == pytest.approx(3940.0 + 1.49 * up, rel=1e-12)
+    assert sol.p_star == pytest.approx(8930.0 * (3940.0 + 1.49 * up) * up, rel=1e-12)
+
+
+def _reference_isentrope(mat, rho_K, e_K, rho_end):
+    """Independent reference: de/dρ = p(ρ, e)/ρ² in ρ (Radau), dense."""
+    f = lambda r, y: [float(mat.pressure_raw(r, y[0])) / (r * r)]
+    return solve_ivp(f, (rho_K, rho_end), [e_K], method="Radau", rtol=1e-13,
+                     atol=1e-15 * max(abs(e_K), mat.c(rho_K, mat.p(rho_K, e_K)) ** 2),
+                     dense_output=True).sol
+
+
+@pytest.mark.parametrize("name,sol,w", G_FANS, ids=[f"{n}-{w.side}" for n, _, w in G_FANS])
+def test_general_rarefaction_invariants(name, sol, w):
+    """Sampled fan states lie on the isentrope through the initial state (e against an
+    independent Radau integration in ρ) and carry the Riemann invariant u ± ∫c/ρ dρ (quad),
+    both to ≤ 1e-10; ξ = u ∓ c; JWL also against its closed-form isentrope."""
+    left = w.side == "left"
+    mat = sol.mat_L if left else sol.mat_R
+    rK, uK, pK, eK = ((sol.rho_L, sol.u_L, sol.p_L, sol.e_L) if left else
+                      (sol.rho_R, sol.u_R, sol.p_R, sol.e_R))
+    cK = mat.c(rK, pK)
+    xi = w.speed + np.linspace(0.02, 0.98, 9) * (w.tail_speed - w.speed)
+    s = sol.sample(sol.x0 + xi, 1.0)
+    assert np.all(s["region"] == (1 if left else 5))
+    rho_min = float(np.min(s["rho"]))
+    ref = _reference_isentrope(mat, rK, eK, 0.999 * rho_min)
+    e_scale = abs(eK) + cK * cK
+    for i in range(xi.size):
+        rho, u, p, e = (float(s[k][i]) for k in ("rho", "v", "p", "e"))
+        assert abs(e - float(ref(rho)[0])) <= 1e-10 * e_scale          # entropy constant
+        assert abs(p - mat.pressure_raw(rho, e)) <= 1e-12 * (abs(pK) + rK * cK * cK)
+
+        def c_over_rho(r):
+            er = float(ref(r)[0])
+            return mat.c(r, float(mat.pressure_raw(r, er))) / r
+        integral, _ = quad(c_over_rho, rK, rho, epsabs=0.0, epsrel=1e-13, limit=200)
+        inv = u + integral if left else u - integral
+        assert abs(inv - uK) <= 1e-10 * (abs(uK) + cK)                  # Riemann invariant
+        c = mat.c(rho, p)
+        assert (u - c if left else u + c) == pytest.approx(xi[i], rel=1e-10, abs=1e-10 * cK)
+        if isinstance(mat, JWL):
+            V, VK = mat.rho0 / rho, mat.rho0 / rK
+            cold = lambda v: mat.A * math.exp(-mat.R1 * v) + mat.B * math.exp(-mat.R2 * v)
+            C = (pK - cold(VK)) * VK ** (1.0 + mat.omega)
+            assert abs(p - (cold(V) + C * V ** (-(1.0 + mat.omega)))) <= 1e-10 * pK
+
+
+def test_general_cavitation_crosses_the_mie_gruneisen_kink():
+    """Shocked copper released to p = 0 (no tension): the isentrope passes ρ0 (the piece
+    boundary of the reference curve) and ends in a cavitated layer, then vacuum."""
+    sol = GENERAL["copper_release_cavitating"]
+    assert sol.p_star == 0.0 and sol.waves[0].cavitates and sol.waves[2].cavitates
+    assert sol.rho_star_L < 8930.0 < RHO_CU_SHOCKED
+    assert COPPER.p(sol.rho_star_L, sol.e_star_L) == pytest.approx(0.0, abs=1e-6 * 2.09e10)
+    # symmetric: free surfaces at ∓(600 − release velocity)
+    assert sol.u_free_L == pytest.approx(-sol.u_free_R, rel=1e-12)
+    s = sol.sample(np.array([0.0]), 1e-6)
+    assert s["region"][0] == 3 and s["rho"][0] == 0.0
+
+
+def test_general_sampling_jit_and_gradient():
+    """The jittable path (calibration): traced x and t agree with NumPy, and d/dx inside a fan
+    (bisection + one Newton step) matches the profile's slope."""
+    sol = GENERAL["jwl_copper"]
+    t = 2e-6
+    x = np.linspace(1.2 * sol.min_speed() * t, 1.2 * sol.max_speed() * t, 257)
+    ref = sol.sample(x, t)
+    got = jax.jit(lambda xx, tt: sol.sample(xx, tt))(jnp.asarray(x), jnp.asarray(t))
+    for k in ("rho", "v", "p", "e"):
+        np.testing.assert_allclose(np.asarray(got[k]), ref[k], rtol=1e-13,
+                                   atol=1e-13 * np.max(np.abs(ref[k])))
+    w = sol.waves[0]
+    x_in = 0.5 * (w.speed + w.tail_speed) * t
+    g = float(jax.grad(lambda xx: sol.sample(xx[None], t)["rho"][0])(jnp.asarray(x_in)))
+    h = 1e-7
+    fd = float((sol.sample(np.array([x_in + h]), t)["rho"][0]
+                - sol.sample(np.array([x_in - h]), t)["rho"][0]) / (2 * h))
+    assert g == pytest.approx(fd, rel=1e-5) and g != 0.0
+
+
+def test_general_cannot_bracket_names_state_and_branch():
+    # rarefaction branch: copper allowed into tension (no floor), pulled apart faster than its
+    # isentrope can expand down to the tension limit
+    with pytest.raises(ExactSolverError, match=r"left state \(rho=8930 .*mie_gruneisen.*"
+                                               r"rarefaction branch: cannot bracket .*tension limit"):
+        solve(COPPER_T, 8930.0, -3.0e5, 0.0, COPPER_T, 8930.0, 3.0e5, 0.0)
+    # ... but a tensile star state is found where one exists
+    ten = solve(COPPER_T, 8930.0, -300.0, 0.0, COPPER_T, 8930.0, 300.0, 0.0)
+    assert not ten.vacuum and ten.p_star < 0.0
+    assert ten.p_star == pytest.approx(-8930.0 * 3940.0 * 300.0, rel=0.02)   # acoustic
+
+    # shock branch: an EOS whose density domain ends before the Hugoniot's limit
+    class CappedGas(EOS):
+        gamma: float = 2.0
+        no_tension: bool = False
+
+        def p_ref(self, rho):
+            return 0.0 * rho
+
+        def e_ref(self, rho):
+            return 0.0 * rho
+
+        def G(self, rho):
+            return (self.gamma - 1.0) * rho
+
+        def ref_derivatives(self, rho):
+            return 0.0 * rho, 0.0 * rho, self.gamma - 1.0 + 0.0 * rho
+
+        @property
+        def rho_max(self):
+            return 1.5
+
+    m = CappedGas()
+    with pytest.raises(ExactSolverError, match=r"left state \(rho=1 .*shock branch: cannot "
+                                               r"bracket the post-shock density"):
+        solve(m, 1.0, 10.0, 1.0, m, 1.0, -10.0, 1.0)
+    # never NaN: the error replaces it
+    ok = solve(m, 1.0, 0.1, 1.0, m, 1.0, -0.1, 1.0)
+    assert math.isfinite(ok.p_star) and ok.rho_star_L < 1.5
