@@ -12,7 +12,7 @@ import dataclasses
 
 import jax.numpy as jnp
 
-__all__ = ["Kernel", "CubicSpline", "KERNELS", "get_kernel"]
+__all__ = ["Kernel", "CubicSpline", "WendlandC2", "KERNELS", "get_kernel"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,7 +70,39 @@ class CubicSpline(Kernel):
         return norm * f, norm * inv_h * df * jnp.sign(r)
 
 
-KERNELS = {"cubic_spline": CubicSpline()}
+@dataclasses.dataclass(frozen=True)
+class WendlandC2(Kernel):
+    """Wendland C2 kernel in 1D, normalised to 1, support 2h (the same radius as the cubic
+    spline, so the pair engine's 2h search serves both).
+
+    W(q) = 5/(8h) · (1 − q/2)³ (1 + 3q/2) for q = |r|/h < 2, else 0; positive definite Fourier
+    transform (no pairing instability), C2 at q = 0 and q = 2.
+    """
+
+    support: float = 2.0
+    name: str = "wendland_c2"
+
+    def w(self, r, h):
+        q = jnp.abs(r) / h
+        t = jnp.clip(1.0 - 0.5 * q, 0.0, None)
+        return 0.625 / h * t ** 3 * (1.0 + 1.5 * q)
+
+    def dw(self, r, h):
+        """∂W/∂x_i = W'(|r|) sign(r), W'(q) = 5/(8h²) · (−3q) (1 − q/2)²."""
+        q = jnp.abs(r) / h
+        t = jnp.clip(1.0 - 0.5 * q, 0.0, None)
+        return 0.625 / (h * h) * (-3.0 * q * t * t) * jnp.sign(r)
+
+    def w_dw(self, r, h):
+        inv_h = 1.0 / h
+        q = jnp.abs(r) * inv_h
+        t = jnp.clip(1.0 - 0.5 * q, 0.0, None)
+        tt = t * t
+        norm = 0.625 * inv_h
+        return norm * tt * t * (1.0 + 1.5 * q), norm * inv_h * (-3.0 * q * tt) * jnp.sign(r)
+
+
+KERNELS = {"cubic_spline": CubicSpline(), "wendland_c2": WendlandC2()}
 
 
 def get_kernel(name: str) -> Kernel:
