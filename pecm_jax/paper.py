@@ -39,7 +39,9 @@ __all__ = ["PAPER_MODELS", "CASES", "DEFAULT_CASES", "Case", "CaseRun", "Reprodu
            "max_relative_error", "convergence_markdown"]
 
 PAPER_MODELS = ("model1", "model2", "model3", "model4", "model5")
-DEFAULT_CASES = PAPER_MODELS + ("sod", "sod720", "noh")
+MATERIAL_CASES = ("copper_impact", "al_steel_impact", "jwl_copper")
+DEFAULT_CASES = PAPER_MODELS + ("sod", "sod720", "noh") + MATERIAL_CASES
+_FLOOR = " (no-tension floor p ≥ 0 in run and exact solution)"
 FIELDS = (("rho", "ρ [kg/m³]"), ("v", "v [m/s]"), ("p", "p [Pa]"), ("e", "e [J/kg]"))
 FIELD_SYMBOL = {"rho": "ρ", "v": "v", "p": "p", "e": "e"}
 DISTRICT_COLORS = ("tab:blue", "tab:red")
@@ -71,14 +73,21 @@ class Case:
 
 
 CASES = {
-    "model1": Case("model1", "model1", title="Figure 1 — Model 1: symmetric impact"),
-    "model2": Case("model2", "model2", title="Figure 2 — Model 2: dynamic equilibrium"),
-    "model3": Case("model3", "model3", title="Figure 3 — Model 3: explosive against heavy metal"),
-    "model4": Case("model4", "model4", title="Figure 4 — Model 4: heavy metal into thin gas"),
-    "model5": Case("model5", "model5", title="Figure 5 — Model 5: separation and vacuum"),
+    "model1": Case("model1", "model1", title="Figure 1 — Model 1: symmetric impact" + _FLOOR),
+    "model2": Case("model2", "model2", title="Figure 2 — Model 2: dynamic equilibrium" + _FLOOR),
+    "model3": Case("model3", "model3",
+                   title="Figure 3 — Model 3: explosive against heavy metal" + _FLOOR),
+    "model4": Case("model4", "model4", title="Figure 4 — Model 4: heavy metal into thin gas" + _FLOOR),
+    "model5": Case("model5", "model5", title="Figure 5 — Model 5: separation and vacuum" + _FLOOR),
     "sod": Case("sod", "sod", "scaled", title="Sod shock tube"),
     "sod720": Case("sod720", "sod", "fixed", 1.0 / 720.0, title="Sod shock tube, 720 clouds"),
     "noh": Case("noh", "noh", "scaled", title="Planar Noh problem"),
+    "copper_impact": Case("copper_impact", "copper_impact",
+                          title="Copper–copper plate impact, Mie–Grüneisen" + _FLOOR),
+    "al_steel_impact": Case("al_steel_impact", "al_steel_impact",
+                            title="Aluminium flyer onto steel, Mie–Grüneisen" + _FLOOR),
+    "jwl_copper": Case("jwl_copper", "jwl_copper",
+                       title="PBX-9404 products (JWL) against copper (metal: no-tension floor)"),
 }
 
 
