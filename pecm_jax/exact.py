@@ -1,4 +1,14 @@
-"""Exact solution of the 1D Riemann problem for the paper's EOS family.
+"""Exact solution of the 1D Riemann problem for any EOS p = p_ref(ρ) + Γ(ρ)ρ(e − e_ref(ρ)).
+
+Two solvers behind :func:`solve`: the closed form below for the stiffened-gas type (the paper's
+family, ideal and stiffened gas), and the general solver (section "The general solver") for any
+other :class:`~pecm_jax.materials.EOS` — shock branch from the Rankine–Hugoniot energy relation
+solved for ρ at given p, rarefaction branch from the isentrope and the Riemann invariant
+integrated numerically (DOP853, rtol = ``ODE_RTOL`` = 1e-13), cavitation and vacuum as below;
+``docs/exact.md`` gives the verification. The pressure floor follows each material's
+``no_tension`` flag (the solver's convention); ``allow_tension`` overrides it.
+
+The closed form, for the paper's family:
 
 The family p = c0² (ρ − ρ0) + (γ − 1) ρ e is a stiffened gas with
 
@@ -20,8 +30,8 @@ accuracy; the shock branch has no 0/0). G is increasing; p* is bracketed and fou
 first, so equal-pressure, equal-velocity data (the paper's Model 2) give p* = p_L exactly, a pure
 contact and two outer waves of kind ``'none'``.
 
-Cavitation / vacuum convention (shared with the solver). The materials hold no tension: p ≥ 0
-(``p_floor = 0``). A rarefaction that would go below p = 0 ends at p = 0, at the cavitation
+Cavitation / vacuum convention (shared with the solver). A material with ``no_tension`` holds
+no tension: p ≥ 0 (``p_floor = 0``). A rarefaction that would go below p = 0 ends at p = 0, at the cavitation
 density ρ_cav = ρ_K (P_K/(p_K + P_K))^(1/γ_K) (ρ_cav = 0 for an ideal gas). When
 G(0) = f_L(0) + f_R(0) + u_R − u_L > 0 the two sides separate: each rarefaction ends at p = 0 and
 the material behind its tail is a uniform cavitated layer (ρ_cav, p = 0) moving with the free

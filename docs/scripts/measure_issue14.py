@@ -1,0 +1,50 @@
+"""Measurements of docs/materials.md, docs/exact.md (floor) and docs/kernels.md (issue 14).
+
+    python docs/scripts/measure_issue14.py new      # the three material scenes, two resolutions
+    python docs/scripts/measure_issue14.py floor    # Models 2-5 with and without the floor
+    python docs/scripts/measure_issue14.py kernel   # Wendland C2 against the cubic spline
+
+Prints one JSON line per run (normalised L1 errors in %, over both districts).
+"""
+import sys, time, json, dataclasses
+import numpy as np
+import pecm_jax as pj
+from pecm_jax.paper import _errors
+from pecm_jax.metrics import errors_against
+out = {}
+def err_of(res, sol):
+    f = res.fields()
+    e = errors_against(sol, res.t, f["x"], f["rho"], f["v"], f["p"], f["e"], f["m"]/f["rho"], f["district"], f["active"])
+    return {k: 100*float(e[k]["all"]["L1_norm"]) for k in ("rho","v","p","e")}
+def floor(sc, on):
+    fl = lambda d: dataclasses.replace(d, material=dataclasses.replace(d.material, no_tension=on))
+    return sc.replace(left=fl(sc.left), right=fl(sc.right))
+what = sys.argv[1]
+if what == "new":
+    for n in ("copper_impact", "al_steel_impact", "jwl_copper"):
+        sc = pj.load_scene(n); sol = sc.exact()
+        for m, dxs in (("pecm", (1e-3, 5e-4)), ("rkpm", (1e-3,))):
+            for dx in dxs:
+                t = time.time(); r = pj.run(pj.build(sc, m, dx=dx), progress=False, on_error="return")
+                row = dict(scene=n, method=m, dx=dx, steps=r.steps, status=r.status["name"], wall=time.time()-t, **err_of(r, sol))
+                print(json.dumps(row), flush=True)
+elif what == "floor":
+    for n in ("model2", "model3", "model4", "model5"):
+        sc = pj.load_scene(n); sol = sc.exact()   # floored exact (files: no_tension = true)
+        sol_t = floor(sc, False).exact()           # exact with tension allowed
+        for m in ("pecm", "rkpm"):
+            for on in (False, True):
+                r = pj.run(pj.build(floor(sc, on), m, dx=1e-3), progress=False, on_error="return")
+                row = dict(scene=n, method=m, floor=on, steps=r.steps, status=r.status["name"], vs_floored_exact=err_of(r, sol))
+                if n == "model5": row["vs_tension_exact"] = err_of(r, sol_t)
+                f = r.fields(); row["p_min"] = float(np.min(f["p"][f["active"] & ~f["ghost"]]))
+                print(json.dumps(row), flush=True)
+elif what == "kernel":
+    for n in ("model1", "model3"):
+        sc = pj.load_scene(n); sol = sc.exact()
+        for kern in ("cubic_spline", "wendland_c2"):
+            for dx in (1e-3, 5e-4):
+                s = pj.build(sc, "pecm", dx=dx, options={"kernel": kern})
+                pj.run(s, progress=False)
+                t = time.time(); r = pj.run(s, progress=False); wall = time.time() - t
+                print(json.dumps(dict(scene=n, kernel=kern, dx=dx, steps=r.steps, wall=wall, us_per_cloud_step=1e6*wall/(r.steps*s.n_real), **err_of(r, sol))), flush=True)
