@@ -224,7 +224,7 @@ class EOS(eqx.Module):
         ρ is outside (0, rho_max), a value is not finite, both e and p are missing, a given p
         disagrees with EOS(ρ, e) by more than ``rtol`` (relative to the scale of the EOS terms),
         the EOS pressure is negative (no initial state holds tension — for a no-tension material
-        it would be floored silently), or c² ≤ 0.
+        it would be floored silently), or c² < 0.
         """
         if isinstance(rho, bool) or not isinstance(rho, (int, float)) or not math.isfinite(rho):
             raise ValueError(f"{where}: density must be a finite number (rho, kg/m^3), got {rho!r}")
@@ -260,9 +260,10 @@ class EOS(eqx.Module):
             raise ValueError(f"{where}: EOS pressure {p_eos:.6e} Pa is negative; {kind}: "
                              "allowed p >= 0 Pa")
         c2 = float(self.sound_speed_sq(rho, e, float(self.pressure(rho, e))))
-        if not c2 > 0.0:
+        if not c2 >= 0.0:           # c² = 0 is a cold gas at p = 0: allowed, as before
             raise ValueError(f"{where}: the state (rho={rho:g} kg/m^3, e={e:g} J/kg) is outside "
-                             f"the domain of {self.describe()}: c^2 = {c2:.3e} m^2/s^2, must be > 0")
+                             f"the domain of {self.describe()}: c^2 = {c2:.3e} m^2/s^2, must be "
+                             ">= 0")
         return float(e), float(p)
 
     def _mismatch_scale(self, rho, e, p):
