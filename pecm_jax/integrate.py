@@ -39,7 +39,7 @@ __all__ = ["Model", "Status", "Carry", "step", "advance", "simulate", "init_carr
 
 OK, OVERFLOW, NONFINITE, RHO_NONPOS, E_NEG, DT_COLLAPSE = range(6)
 STATUS_NAMES = {OK: "ok", OVERFLOW: "neighbour overflow", NONFINITE: "non-finite value",
-                RHO_NONPOS: "density <= 0", E_NEG: "negative internal energy (ideal gas)",
+                RHO_NONPOS: "density <= 0", E_NEG: "state outside its EOS domain (e.g. e < 0 in an ideal gas)",
                 DT_COLLAPSE: "time step collapsed below 1e-6 of the first"}
 QUANTITY_NAMES = ("x", "v", "rho", "e", "h", "dt", "pairs")
 
@@ -148,8 +148,8 @@ def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_ove
         a = getattr(new, name)
         cands.append((NONFINITE, qi, real & ~jnp.isfinite(a), a))
     cands.append((RHO_NONPOS, 2, real & (new.rho <= 0.0), new.rho))
-    needs_e = (mats.c0sq * mats.rho0 == 0.0)[new.material]
-    cands.append((E_NEG, 3, real & needs_e & (new.e < 0.0), new.e))
+    outside = mats.inadmissible(new.rho, new.e, new.material)   # state outside its EOS domain
+    cands.append((E_NEG, 3, real & outside, new.e))
 
     def locate(found):
         code, cloud, qty, val = found

@@ -23,14 +23,14 @@ def summary(result) -> dict:
                    "extent": list(s.extent)},
         "t": result.t, "steps": result.steps, "status": result.status,
         "wall_time_s": result.wall_time, "compile_time_s": result.compile_time,
-        "k_half": result.k_half,
+        "k_half": result.k_half, "n_extra": result.n_extra,
+        "reallocations": result.reallocations,
     }
 
 
 def _district(d):
     return {"rho": d.rho, "v": d.v, "e": d.e, "p": d.p, "name": d.name,
-            "material": {"gamma": d.material.gamma, "c0sq": d.material.c0sq,
-                         "rho0": d.material.rho0, "no_tension": d.material.no_tension}}
+            "material": d.material.to_dict()}
 
 
 def save_result(result, path) -> Path:

@@ -12,6 +12,10 @@ of steps and with the scheme's sensitivity. Each case is held to 1e-12 relative 
   the old engine itself, with its initial energy perturbed by 1e-15 relative, ends as far from
   its own golden output (docs/performance.md).
 
+The scenes run with the floor convention of the golden outputs, no pressure floor
+(``make_golden.old_floor``): the paper's materials have since been made no-tension, which
+changes Models 2–5 by design (errors before and after in docs/exact.md).
+
 Runs the old engine stopped on a neighbour overflow (Sod with RKPM: its capacity of k_half = 128
 was exhausted) are compared at that step: the new engine has room for the pairs and goes on.
 """
@@ -50,7 +54,7 @@ def test_engine_reproduces_golden_outputs(case):
     steps = int(GOLDEN[f"{key}:steps"])
     if code == 1:   # the old engine ran out of window: compare at the step where it stopped
         o = dict(opts)
-        scene = pj.load_scene(name).replace(n_c=o.pop("n_c", 0))
+        scene = make_golden.old_floor(pj.load_scene(name)).replace(n_c=o.pop("n_c", 0))
         s = pj.build(scene, method, dx=dx, options=o or None)
         model = s.model.reallocated(6000)      # room for the pairs at that step
         carry = pj.simulate(s.clouds, model, s.params, n_steps=steps, block=steps)

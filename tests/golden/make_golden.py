@@ -5,7 +5,8 @@
 Every shipped scene x method at dX = 1 mm, plus Sod720 (dX = 1/720) and the option sets the
 docs quote (kernel_h = 'h_ij' + same_material, and + reconstruct), each run to its t_end (or to
 its refused step). Stored: the final x, v, rho, e, h of every cloud, the step count and the
-status code, so a changed engine must reproduce the whole trajectory's end state.
+status code, so a changed engine must reproduce the whole trajectory's end state. Scenes run
+with no pressure floor (:func:`old_floor`), the convention of the solver when they were made.
 """
 from __future__ import annotations
 
@@ -22,8 +23,12 @@ EXT = {"kernel_h": "h_ij", "heat_pairs": "same_material"}
 EXTR = {**EXT, "reconstruct": "van_leer"}
 
 
+# the scenes shipped when the golden outputs were made (scenes added since are not in them)
+SCENES = ("model1", "model2", "model3", "model4", "model5", "noh", "sod")
+
+
 def cases():
-    for name in pj.list_scenes():
+    for name in SCENES:
         for method in ("pecm", "rkpm"):
             yield f"{name}/{method}/1mm", name, method, 1e-3, {}
     yield "sod/pecm/720", "sod", "pecm", 1.0 / 720, {}
@@ -35,10 +40,20 @@ def cases():
     yield "model1/rkpm/1mm/n_c1", "model1", "rkpm", 1e-3, {"n_c": 1}
 
 
+def old_floor(scene):
+    """``scene`` with the pressure-floor convention the golden outputs were made with: no
+    material floored (the scene files then had no ``no_tension`` key; since then the paper's
+    materials are floored, docs/exact.md)."""
+    import dataclasses
+    unfloor = lambda d: dataclasses.replace(
+        d, material=dataclasses.replace(d.material, no_tension=False))
+    return scene.replace(left=unfloor(scene.left), right=unfloor(scene.right))
+
+
 def run_case(name, method, dx, opts):
     opts = dict(opts)
     n_c = opts.pop("n_c", 0)
-    scene = pj.load_scene(name)
+    scene = old_floor(pj.load_scene(name))
     if n_c:
         scene = scene.replace(n_c=n_c)
     setup = pj.build(scene, method, dx=dx, options=opts or None)
