@@ -58,7 +58,7 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--no-check", action="store_true", help="runtime diagnostics off")
     ap.add_argument("--k-half", type=int, default=None,
-                    help="neighbour window half-width (default: the scene's capacity, 4 here)")
+                    help="neighbour window half-width (default: the scene's capacity, 3 here)")
     ap.add_argument("--options", default=None,
                     help='scheme options as JSON, e.g. \'{"kernel_h": "h_ij"}\'')
     args = ap.parse_args(argv)
