@@ -57,7 +57,7 @@ def uniform(sizes, steps, repeats):
         layouts += [(f"window {k}, no extra list", dataclasses.replace(s.model, k_half=k, n_extra=0))
                     for k in (4, 8, 16)]
         layouts.append(("pair list (window 0 + extra list)",
-                        dataclasses.replace(s.model, k_half=0, n_extra=4 * s.clouds.n)))
+                        dataclasses.replace(s.model, k_half=0, n_extra=8 * s.clouds.n)))
         for name, model in layouts:
             dt = time_steps(s, model, steps, repeats)
             print(f"| {s.clouds.n} | {name} | {1e3 * dt:.3f} | {s.clouds.n / dt / 1e6:.2f} |", flush=True)

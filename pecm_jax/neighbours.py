@@ -304,9 +304,12 @@ def find_pairs(x, h, active, capacity, support: float = 2.0, kernel_h: str = "h_
     first_overflow = jnp.where(n_reach > q_cap, order[rq[-1]], first_overflow)
     if n_extra:
         p = jnp.arange(n_extra, dtype=jnp.int32)
-        # the reacher owning slot p: the first with csum > p (compare_all: one fused loop of
-        # n_extra × q_cap tests, cheaper to compile and run than a bisection at these sizes)
-        q = jnp.clip(jnp.searchsorted(csum, p, side="right", method="compare_all")
+        # the reacher owning slot p: the first with csum > p (for small lists by comparing all
+        # n_extra × q_cap pairs in one fused loop, cheaper to compile and run than a bisection;
+        # for large ones by bisection)
+        small = n_extra * q_cap <= 1 << 16
+        q = jnp.clip(jnp.searchsorted(csum, p, side="right",
+                                      method="compare_all" if small else "scan")
                      .astype(jnp.int32), 0, q_cap - 1)
         u = p - (csum[q] - count[q])
         es = rq[q]
