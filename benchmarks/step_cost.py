@@ -4,6 +4,7 @@ and float32. Compile time is reported separately. Prints a Markdown table.
 
     python benchmarks/step_cost.py [--sizes 1000 10000 100000] [--steps 40] [--repeats 5]
         [--methods pecm rkpm] [--precisions f64 f32] [--k-half K] [--no-check] [--options JSON]
+        [--preset NAME]
 
 The scene is paper Model 1 (shocked, two districts) laid out over a fixed 0.1 m domain so that N
 is set exactly; the run is far from t_end, so every step is a real step. The figure is the best
@@ -24,11 +25,12 @@ import pecm_jax as pj
 from pecm_jax.integrate import advance, init_carry
 
 
-def measure(n, method, precision, steps, repeats, check=True, k_half=None, options=None):
+def measure(n, method, precision, steps, repeats, check=True, k_half=None, options=None,
+            preset=None):
     warnings.simplefilter("ignore")
     sc = pj.load_scene("model1").replace(domain=(-0.05, 0.05))
     s = pj.build(sc, method, dx=0.1 / n, precision=precision, t_end=1.0, check=check,
-                 k_half=k_half, options=options)
+                 k_half=k_half, options=options, preset=preset)
     carry = init_carry(s.clouds)
     block = 10
     nb = max(1, steps // block)
@@ -61,13 +63,14 @@ def main(argv=None):
                     help="neighbour window half-width (default: the scene's capacity, 3 here)")
     ap.add_argument("--options", default=None,
                     help='scheme options as JSON, e.g. \'{"kernel_h": "h_ij"}\'')
+    ap.add_argument("--preset", default=None, help="a scheme preset (pecm_jax.presets)")
     args = ap.parse_args(argv)
     import json
     options = json.loads(args.options) if args.options else None
     print(f"# step cost: jax {jax.__version__}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, devices {jax.devices()}, diagnostics "
           f"{'off' if args.no_check else 'on'}, k_half {args.k_half or 'default'}, options "
-          f"{options or 'default'}")
+          f"{options or 'default'}, preset {args.preset or 'default'}")
     print("| N (incl. ghosts) | method | precision | M cloud-steps/s | ms/step | compile s |")
     print("|---:|---|---|---:|---:|---:|")
     for n in args.sizes:
@@ -76,7 +79,7 @@ def main(argv=None):
             for prec in args.precisions:
                 n_all, rate, tc, per = measure(n, method, prec, steps, args.repeats,
                                                check=not args.no_check, k_half=args.k_half,
-                                               options=options)
+                                               options=options, preset=args.preset)
                 print(f"| {n_all} | {method} | {prec} | {rate / 1e6:.2f} | {per * 1e3:.3f} | "
                       f"{tc:.2f} |", flush=True)
 

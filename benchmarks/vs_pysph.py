@@ -1,7 +1,7 @@
 """pecm-jax against PySPH on PySPH's own Sod tube (720 particles, t = 0.15), in one sitting.
 
     python benchmarks/vs_pysph.py [--venv DIR] [--schemes adke magma2] [--repeats 3]
-        [--options JSON]
+        [--options JSON] [--presets '' accurate]
 
 Runs ``../shared/peers/pysph/sod.sh`` (after ``setup.sh``; PySPH single core, its own run time
 and L1_vol(ρ)), then ``pecm-jax run sod --dx 1/720`` as whole processes: once with an empty
@@ -42,10 +42,12 @@ def pysph(venv, schemes, repeats):
     return rows
 
 
-def ours(repeats, options, cache):
+def ours(repeats, options, cache, preset=None):
     cmd = [sys.executable, "-m", "pecm_jax", "run", "sod", "--dx", DX]
     if options:
         cmd += ["--options", options]
+    if preset:
+        cmd += ["--preset", preset]
     env = dict(os.environ, PECM_JAX_CACHE_DIR=cache)
     env.pop("JAX_COMPILATION_CACHE_DIR", None)
     rows = []
@@ -60,7 +62,8 @@ def ours(repeats, options, cache):
             row = (int(m.group(1)), float(m.group(2)), float(m.group(3)), proc, l1)
             best = row if best is None else (row[0],) + tuple(min(a, b) for a, b in
                                                                zip(best[1:4], row[1:4])) + (l1,)
-        rows.append((f"pecm-jax {'defaults' if not options else options}, {label}",) + best)
+        name = " ".join(x for x in (f"--preset {preset}" if preset else "", options) if x)
+        rows.append((f"pecm-jax {name or 'defaults'}, {label}",) + best)
     return rows
 
 
@@ -70,6 +73,8 @@ def main():
     ap.add_argument("--schemes", nargs="*", default=["adke", "magma2"])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--options", default="")
+    ap.add_argument("--presets", nargs="*", default=[""],
+                    help="pecm-jax presets to run ('' = defaults), e.g. --presets '' accurate")
     args = ap.parse_args()
     rows = []
     if args.schemes:
@@ -77,7 +82,8 @@ def main():
             sys.exit(f"PySPH is not built in {args.venv}: run {PEERS / 'setup.sh'} first")
         rows += pysph(args.venv, args.schemes, args.repeats)
     with tempfile.TemporaryDirectory() as cache:
-        rows += ours(args.repeats, args.options, cache)
+        for preset in args.presets:
+            rows += ours(args.repeats, args.options, cache, preset or None)
     print("| code | steps | run s | compile s | process s | L1_vol(ρ) |")
     print("|---|---:|---:|---:|---:|---:|")
     for name, steps, run, comp, proc, l1 in rows:

@@ -22,6 +22,7 @@ from .run import Result, SimulationError, run  # noqa: E402
 from .scene import District, Scene, SceneError, Setup, build, list_scenes, load_scene  # noqa: E402
 from .engine import rates  # noqa: E402
 from .scheme import TABLE_III, Options, Params  # noqa: E402
+from .presets import PRESETS, Preset, get_preset  # noqa: E402
 from .state import Clouds, MaterialTable  # noqa: E402
 
 __version__ = "0.1.0"
@@ -29,4 +30,5 @@ __version__ = "0.1.0"
 __all__ = ["Material", "Clouds", "MaterialTable", "Params", "Options", "TABLE_III", "Model",
            "Status", "Scene", "District", "Setup", "SceneError", "Result", "SimulationError",
            "build", "run", "simulate", "step", "rates", "load_scene", "list_scenes", "find_pairs",
-           "capacity_for", "Pairs", "Capacity", "allocate", "CubicSpline", "get_kernel"]
+           "capacity_for", "Pairs", "Capacity", "allocate", "CubicSpline", "get_kernel",
+           "PRESETS", "Preset", "get_preset"]

@@ -505,9 +505,13 @@ def _cmd_calibrate(args) -> int:
     try:
         init = _load_params(args.params) or {}
         from .cli import _load_options
+        from .presets import get_preset
+        # a preset: its options for every scene, its parameters as the starting point
+        options, init = get_preset(args.preset).resolve(
+            "pecm", _load_options(args.options) or {}, {}, init, where="--options")
         res = calibrate(args.scene, steps=args.steps, lr=args.lr, names=names, init=init,
                         patience=args.patience, progress=not args.quiet,
-                        options=_load_options(args.options))
+                        options=options or None)
     except ValueError as err:
         print(f"pecm-jax calibrate: error: {err}", file=sys.stderr)
         return 2
@@ -538,6 +542,8 @@ def add_cli(sub) -> None:
     c.add_argument("--params", default=None, help="JSON file of starting parameters")
     c.add_argument("--options", default=None, help="scheme options for every scene, inline JSON "
                    "or a JSON file (e.g. '{\"kernel_h\": \"h_ij\"}'); saved in --out")
+    from .cli import _add_preset_arg
+    _add_preset_arg(c)
     c.add_argument("--patience", type=int, default=8, help="early stop after this many steps "
                    "without improvement")
     c.add_argument("--out", default=None, help="write the calibrated parameters (JSON)")

@@ -17,6 +17,19 @@ def _cmd_scenes(args):
     return 0
 
 
+def _cmd_presets(args):
+    from .presets import describe_presets
+    print(describe_presets())
+    return 0
+
+
+def _add_preset_arg(parser):
+    from .presets import PRESETS
+    parser.add_argument("--preset", default=None, metavar="NAME",
+                        help=f"scheme preset ({', '.join(PRESETS)}; default: the scene's, "
+                             "'paper'); see `pecm-jax presets`")
+
+
 def _load_params(path):
     if not path:
         return None
@@ -48,8 +61,8 @@ def _cmd_run(args):
     sc = load_scene(args.scene)
     setup = build(sc, args.method, dx=args.dx, t_end=args.t_end, precision=args.precision,
                   params=_load_params(args.params), options=_load_options(args.options),
-                  check=not args.no_check)
-    print(f"{sc.name}: {args.method.upper()}, {setup.n_left}+{setup.n_right} clouds "
+                  check=not args.no_check, preset=args.preset)
+    print(f"{sc.name}: {args.method.upper()} ({setup.scene.preset}), {setup.n_left}+{setup.n_right} clouds "
           f"(+{setup.n_ghost} ghosts per side) on [{setup.extent[0]:.4g}, {setup.extent[1]:.4g}] m, "
           f"dx={setup.scene.dx:.4g}, t_end={setup.scene.t_end:.4g}, {args.precision}")
     res = run(setup, snapshot_every=args.snapshot_every, progress=not args.quiet,
@@ -99,7 +112,7 @@ def _cmd_paper(args):
     kw = {} if models is None else {"models": models}
     rep = reproduce(dx=args.dx, out_dir=args.out_dir, methods=methods, animate=args.animate,
                     params=_load_params(args.params), options=_load_options(args.options),
-                    progress=not args.quiet, **kw)
+                    progress=not args.quiet, preset=args.preset, **kw)
     print((rep.out_dir / "errors.md").read_text())
     print((rep.out_dir / "summary.md").read_text())
     print("wrote " + ", ".join(str(p) for kind in rep.files.values() for p in kind))
@@ -115,6 +128,8 @@ def make_parser():
     ap = argparse.ArgumentParser(prog="pecm-jax", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("scenes", help="list the shipped scenes").set_defaults(fn=_cmd_scenes)
+    sub.add_parser("presets", help="list the scheme presets and what each sets"
+                   ).set_defaults(fn=_cmd_presets)
     r = sub.add_parser("run", help="run one scene")
     r.add_argument("scene", help="a shipped scene name or a .toml path")
     r.add_argument("--method", choices=("pecm", "rkpm"), default="pecm")
@@ -124,6 +139,7 @@ def make_parser():
     r.add_argument("--params", default=None, help="JSON file of scheme parameters")
     r.add_argument("--options", default=None, help="scheme options, inline JSON or a JSON file "
                    "(e.g. '{\"kernel_h\": \"h_ij\"}'; see pecm_jax.Options)")
+    _add_preset_arg(r)
     r.add_argument("--snapshot-every", type=int, default=None, help="save the state every k steps")
     r.add_argument("--out", default=None, help="write the result .npz (+ .json sidecar)")
     r.add_argument("--plot", default=None, help="write a figure (.png)")
@@ -144,6 +160,7 @@ def make_parser():
                     "Table III)")
     pp.add_argument("--options", default=None, help="scheme options overriding the scenes', "
                     "inline JSON or a JSON file (e.g. '{\"kernel_h\": \"h_ij\"}')")
+    _add_preset_arg(pp)
     pp.add_argument("--methods", default="pecm,rkpm", help="comma-separated (default pecm,rkpm)")
     pp.add_argument("--models", default=None, help="comma-separated cases (default: model1,...,"
                     "model5,sod,sod720,noh)")

@@ -156,9 +156,29 @@ class Scheme(abc.ABC):
     in the pair values handed to :meth:`rate_terms`."""
 
     weights: tuple = ()
+    #: the energy the scheme's third rate is of: 'internal' (de/dt) or 'total' (dE/dt,
+    #: E = e + v²/2; the integrator then updates E, conservatively in time)
+    energy: str = "internal"
 
-    def cloud_fields(self, f: dict, opts: Options) -> dict:
-        """Extra per-cloud fields the scheme's pair terms read (default: none)."""
+    #: True: with ``reconstruct`` on, the scheme limits its own slopes (:meth:`slope_terms`,
+    #: :meth:`slopes`) in place of the engine's cloud gradients g_v, g_e, g_p
+    own_slopes: bool = False
+    #: the pair values of :func:`factor_inputs` (the paper's modularizing factors) are handed to
+    #: :meth:`rate_terms`
+    uses_factor_inputs: bool = True
+
+    def slope_terms(self, I: Side, J: Side, g: PairGeometry):
+        """Per-pair terms of the scheme's slope pass (only if :attr:`own_slopes`); ``g``: the
+        pair geometry (mask ``g.mask``)."""
+        raise NotImplementedError
+
+    def slopes(self, sums) -> dict:
+        """Per-cloud fields (name → array) from the summed :meth:`slope_terms`."""
+        raise NotImplementedError
+
+    def cloud_fields(self, f: dict, opts: Options, mats: MaterialTable) -> dict:
+        """Extra per-cloud fields the scheme's pair terms read (default: none); ``f`` holds the
+        engine's fields, among them the material index ``material``."""
         return {}
 
     @abc.abstractmethod
@@ -197,10 +217,13 @@ def factor_inputs(I: Side, J: Side, M, params: Params, opts: Options) -> dict:
                 zeta_ij=0.5 * (I["z"] + J["z"]))
 
 
-def _scheme(method: str) -> Scheme:
+def _scheme(opts: Options) -> Scheme:
+    """The term set of ``opts``: (method, terms) → scheme."""
+    from .gpecm import GodunovPECM
     from .pecm import PECM
     from .rkpm import RKPM
-    return {"pecm": PECM(), "rkpm": RKPM()}[method]
+    return {("pecm", "paper"): PECM, ("rkpm", "paper"): RKPM,
+            ("pecm", "godunov"): GodunovPECM}[(opts.method, opts.terms)]()
 
 
 def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opts: Options,
@@ -213,7 +236,7 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
     calibration uses), or ``'auto'`` (unrolled up to k_half = 8)."""
     if loop not in PAIR_LOOPS:
         raise ValueError(f"pair loop must be one of {PAIR_LOOPS}, got {loop!r}")
-    scheme = _scheme(opts.method)
+    scheme = _scheme(opts)
     kernel = get_kernel(opts.kernel)
     kh = pairs.k_half
     if loop == "auto":
@@ -228,7 +251,7 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
     x, rho, v, e, h, p, c = (cb(a) for a in (cs.x, cs.rho, cs.v, cs.e, cs.h, p, c))
     b = cb(cs.m / rho)
     f = dict(x=x, rho=rho, v=v, e=e, h=h, c=c, b=b, m=cs.m, p=p)
-    f.update(scheme.cloud_fields(f, opts))
+    f.update(scheme.cloud_fields({**f, "material": cs.material}, opts, mats))
     if opts.heat_pairs == "same_material":
         f["mat"] = cs.material
     fr = Frame(pairs, f, loop)
@@ -277,6 +300,11 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
         return pv
 
     recon = opts.reconstruct != "off"
+    own_slopes = recon and scheme.own_slopes
+    if own_slopes:
+        slopes = scheme.slopes(fr.pass_(lambda I, J, M: scheme.slope_terms(I, J, geo(I, J, M)),
+                                        offs_pairs))
+        recon = False
     if recon:
         def pass_grads(I, J, M):
             """Cloud gradients of v, e, p: −Σ_j b_j (f_i − f_j) ∇_iW^R_ij."""
@@ -300,16 +328,23 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
     more = {"z": z}
     if recon:
         more.update({f"g{k}": cb(q) for k, q in zip("vep", grads)})
+    if own_slopes:
+        more.update({k: cb(q) for k, q in slopes.items()})
     fr = fr.with_fields(**more)
 
     def pass_rates(I, J, M):
         pv = common(I, J, M)
-        pv.update(factor_inputs(I, J, M, params, opts))
+        if scheme.uses_factor_inputs:
+            pv.update(factor_inputs(I, J, M, params, opts))
         return scheme.rate_terms(I, J, pv, params, opts)
 
     sums = fr.pass_(pass_rates, offs_pairs)
     drho, dv, de = scheme.finish(sums, f)
     dh = -(h / rho) * drho
+    if scheme.energy == "total":
+        dE = de
+        dv, drho, dE, dh = pairs.to_clouds(dv, drho, dE, dh)
+        return Rates(x=clouds.v, v=dv, rho=drho, e=dE - clouds.v * dv, h=dh, E=dE)
     dv, drho, de, dh = pairs.to_clouds(dv, drho, de, dh)
     return Rates(x=clouds.v, v=dv, rho=drho, e=de, h=dh)
 

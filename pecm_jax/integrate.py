@@ -117,12 +117,21 @@ def stable_dt(clouds: Clouds, c, tau):
 
 
 def _apply(c0: Clouds, r, dt) -> Clouds:
-    """ψ = ψ0 + dt ψ̇ for movable clouds; ghosts only move (x += dt v); padding stays."""
+    """ψ = ψ0 + dt ψ̇ for movable clouds; ghosts only move (x += dt v); padding stays.
+
+    For a scheme that evolves the total energy (``r.E`` given), E = e + v²/2 is updated,
+    E = E0 + dt Ė, and e = E − v²/2 with the updated v: then Σ m E changes by exactly
+    dt Σ m Ė (zero for a conservative scheme), at both stages."""
     mov = c0.active & ~c0.ghost
     upd = lambda a, da: a + jnp.where(mov, dt * da, 0.0)
     x = c0.x + jnp.where(c0.active, dt * r.x, 0.0)
+    v = upd(c0.v, r.v)
+    if r.E is None:
+        e = upd(c0.e, r.e)
+    else:
+        e = jnp.where(mov, (c0.e + 0.5 * c0.v * c0.v + dt * r.E) - 0.5 * v * v, c0.e)
     return eqx.tree_at(lambda c: (c.x, c.v, c.rho, c.e, c.h), c0,
-                       (x, upd(c0.v, r.v), upd(c0.rho, r.rho), upd(c0.e, r.e), upd(c0.h, r.h)))
+                       (x, v, upd(c0.rho, r.rho), e, upd(c0.h, r.h)))
 
 
 def _first_bad(bad, values):

@@ -153,8 +153,9 @@ def status_text(st: dict) -> str:
 
 
 def case_setup(case: Case | str, method: str, dx: float = REFERENCE_DX, params: dict | None = None,
-               precision: str = "f64", options: dict | None = None):
-    """Build the :class:`~pecm_jax.scene.Setup` of ``case`` with ``method`` at paper spacing ``dx``."""
+               precision: str = "f64", options: dict | None = None, preset: str | None = None):
+    """Build the :class:`~pecm_jax.scene.Setup` of ``case`` with ``method`` at paper spacing ``dx``
+    (``preset``: :mod:`pecm_jax.presets`; it applies to PECM, RKPM keeps the baseline)."""
     from .scene import build, load_scene
     case = CASES[case] if isinstance(case, str) else case
     scene = load_scene(case.scene)
@@ -163,7 +164,11 @@ def case_setup(case: Case | str, method: str, dx: float = REFERENCE_DX, params: 
     spacing = case.spacing(scene, dx)
     if scene.domain is None:
         scene = scene.replace(domain=fixed_domain(scene, spacing, case.spacing(scene, REFERENCE_DX)))
-    return build(scene, method, dx=spacing, params=params, precision=precision, options=options)
+    from .presets import get_preset
+    if preset is not None and method not in get_preset(preset).methods:
+        preset = None
+    return build(scene, method, dx=spacing, params=params, precision=precision, options=options,
+                 preset=preset)
 
 
 def fixed_domain(scene, spacing: float, reference_spacing: float) -> tuple[float, float]:
@@ -272,7 +277,7 @@ def _errors(result) -> dict:
 
 def run_case(case: Case | str, method: str, dx: float = REFERENCE_DX, *, params: dict | None = None,
              options: dict | None = None, snapshot_every: int | None = None, n_frames: int = 0, progress: bool = True,
-             label: str = "") -> CaseRun:
+             label: str = "", preset: str | None = None) -> CaseRun:
     """Build and run one case with ``method``; never raises for a run that breaks down.
 
     When a run stops, :func:`pecm_jax.run.run` returns the state just before the refused step.
@@ -281,7 +286,7 @@ def run_case(case: Case | str, method: str, dx: float = REFERENCE_DX, *, params:
     case = CASES[case] if isinstance(case, str) else case
     cr = CaseRun(case=case, method=method, dx=dx)
     try:
-        setup = case_setup(case, method, dx, params, options=options)
+        setup = case_setup(case, method, dx, params, options=options, preset=preset)
         cr.setup = setup
         if n_frames and not snapshot_every:
             snapshot_every = max(1, estimate_steps(setup) // n_frames)
@@ -709,7 +714,8 @@ def animate_case(case_runs, path, *, fps: int = 8, dpi: int = 60, max_frames: in
 
 def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkpm"),
               models=DEFAULT_CASES, animate: bool = False, params: dict | None = None,
-              options: dict | None = None, progress: bool = True, dpi: int = 80, n_frames: int = 40) -> Reproduction:
+              options: dict | None = None, progress: bool = True, dpi: int = 80, n_frames: int = 40,
+              preset: str | None = None) -> Reproduction:
     """Run ``models`` × ``methods`` at paper spacing ``dx`` and write figures, tables, summary.
 
     - ``models``: case names of :data:`CASES` (``model1`` … ``model5``, ``sod``, ``sod720``,
@@ -717,6 +723,8 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
     - ``params``: scheme parameters overriding the scenes' (Table III), e.g. ``{'delta': 0.2}``.
     - ``options``: scheme :class:`~pecm_jax.scheme.Options` overriding the scenes', e.g.
       ``{'kernel_h': 'h_ij', 'heat_pairs': 'same_material'}`` (see docs/paper_reproduction.md).
+    - ``preset``: a scheme preset for the PECM runs (:mod:`pecm_jax.presets`, e.g.
+      ``'accurate'``); RKPM runs keep the paper's baseline.
     - ``animate``: also a gif per case (runs keep ~``n_frames`` snapshots).
     - ``progress``: a line per run and the driver's progress bar (stderr).
 
@@ -743,6 +751,9 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
             Options(**options)
         except TypeError as err:
             raise ValueError(f"unknown scheme option in {options}: {err}") from None
+    from .presets import get_preset
+    # an unknown preset lists the known ones, a clash with the options names both: before any run
+    get_preset(preset).resolve("pecm", options or {}, {}, {}, where="--options")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = {"figures": [], "animations": [], "tables": []}
@@ -761,7 +772,7 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
             label = f"[{k}/{total}]"
             log(f"{label} {name} {method.upper()} ...")
             cr = run_case(case, method, dx, params=params, options=options, n_frames=n_frames if animate else 0,
-                          progress=progress, label=label)
+                          progress=progress, label=label, preset=preset)
             runs[(name, method)] = cr
             case_runs.append(cr)
             if cr.result is not None:

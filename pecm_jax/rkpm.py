@@ -20,7 +20,7 @@ class RKPM(Scheme):
 
     weights = ("b",)
 
-    def cloud_fields(self, f: dict, opts: Options) -> dict:
+    def cloud_fields(self, f: dict, opts: Options, mats) -> dict:
         return {"prr": f["p"] / f["rho"] ** 2}
 
     def rate_terms(self, I: Side, J: Side, pv: dict, params: Params, opts: Options):

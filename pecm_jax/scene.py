@@ -25,6 +25,7 @@ from .integrate import Model
 from .kernels import get_kernel
 from .materials import EOS, EOS_KINDS, EOSParameterError, Material, eos_from_params
 from .neighbours import capacity_for
+from .presets import get_preset
 from .scheme import TABLE_III, Options, Params
 from .state import Clouds, MaterialTable
 
@@ -106,6 +107,8 @@ class Scene:
     min_clouds: int = 10
     params: tuple = ()
     options: tuple = ()
+    preset: str = "paper"
+    boundary: str = "ghosts"
     description: str = ""
     source: str = "python"
 
@@ -119,6 +122,13 @@ class Scene:
             raise SceneError(f"{w}: h0_over_dx must be >= 1 (h0 >= dx), got {h}")
         if self.n_c not in (0, 1):
             raise SceneError(f"{w}: n_c must be 0 or 1, got {self.n_c!r}")
+        if self.boundary not in ("ghosts", "free"):
+            raise SceneError(f"{w}: [domain] boundary must be 'ghosts' (far-field ghost clouds) or "
+                             f"'free' (none: an isolated system), got {self.boundary!r}")
+        try:
+            get_preset(self.preset)
+        except ValueError as err:
+            raise SceneError(f"{w}: {err}") from None
         if self.spacing not in ("equal", "equal_mass"):
             raise SceneError(f"{w}: spacing must be 'equal' or 'equal_mass', got {self.spacing!r}")
         if not isinstance(self.min_clouds, int) or self.min_clouds < 4:
@@ -334,11 +344,11 @@ def scene_from_dict(d: dict, source: str = "python") -> Scene:
         num["dx"] = units.value(num["dx"], "length", f"{source}: [numerics]", "dx")
     units.check()
     dom = dict(d.get("domain", {}))
-    extra = set(dom) - {"extent", "spacing", "margin_supports", "min_clouds"}
+    extra = set(dom) - {"extent", "spacing", "margin_supports", "min_clouds", "boundary"}
     if extra:
         raise SceneError(f"{source}: [domain] unknown key(s) {sorted(extra)}")
     kw = {}
-    for key in ("dx", "h0_over_dx", "n_c"):
+    for key in ("dx", "h0_over_dx", "n_c", "preset"):
         if key in num:
             kw[key] = num.pop(key)
     if "dx" not in kw:
@@ -347,10 +357,10 @@ def scene_from_dict(d: dict, source: str = "python") -> Scene:
     options = {k: num.pop(k) for k in list(num) if k in _OPTION_KEYS}
     if num:
         raise SceneError(f"{source}: [numerics] unknown key(s) {sorted(num)}; allowed: "
-                         f"{sorted(_SCHEME_KEYS | _OPTION_KEYS | {'dx', 'h0_over_dx', 'n_c'})}")
+                         f"{sorted(_SCHEME_KEYS | _OPTION_KEYS | {'dx', 'h0_over_dx', 'n_c', 'preset'})}")
     if "extent" in dom:
         kw["domain"] = tuple(dom["extent"])
-    for key in ("spacing", "margin_supports", "min_clouds"):
+    for key in ("spacing", "margin_supports", "min_clouds", "boundary"):
         if key in dom:
             kw[key] = dom[key]
     try:
@@ -391,13 +401,18 @@ def _district_layout(length_needed, dx, min_clouds):
 def build(scene: Scene, method: str = "pecm", *, dx: float | None = None,
           t_end: float | None = None, precision: str = "f64", params: dict | None = None,
           options: dict | None = None, k_half: int | None = None, check: bool = True,
-          pad_multiple: int = 128, pad_to: int | None = None) -> Setup:
+          pad_multiple: int = 128, pad_to: int | None = None,
+          preset: str | None = None) -> Setup:
     """Lay out the clouds of ``scene`` and make the run :class:`~pecm_jax.integrate.Model`.
 
     ``dx``, ``t_end``, ``params`` (scheme parameters) and ``options`` override the scene's.
     ``precision`` is ``'f64'`` (default) or ``'f32'``. The cloud arrays are padded with inactive
     clouds to a multiple of ``pad_multiple`` (or to ``pad_to``), so that runs of nearby sizes
     share one compiled program (and can be batched); padding takes no part in any sum.
+
+    ``preset``: a name in :data:`pecm_jax.presets.PRESETS` (default: the scene's own, ``paper``
+    unless its ``[numerics]`` says otherwise); its options and parameter defaults are merged by
+    the rules of :mod:`pecm_jax.presets`, and the returned ``setup.scene`` holds the result.
     """
     if method not in ("pecm", "rkpm"):
         raise SceneError(f"unknown method {method!r}; choose 'pecm' or 'rkpm'")
@@ -412,12 +427,24 @@ def build(scene: Scene, method: str = "pecm", *, dx: float | None = None,
         repl["dx"] = dx
     if t_end is not None:
         repl["t_end"] = t_end
-    if params:
-        repl["params"] = params
-    if options:
-        repl["options"] = options
     if repl:
         scene = scene.replace(**repl)
+    pre = get_preset(scene.preset if preset is None else preset)
+    if preset is not None and method not in pre.methods and pre.options:
+        raise SceneError(f"preset {pre.name!r} is a scheme for {', '.join(pre.methods)}; "
+                         f"method {method!r} keeps the paper's baseline (drop the preset)")
+    from_scene = preset is None
+    try:
+        opts_d, prm_d = pre.resolve(
+            method, {**dict(scene.options), **(options or {})},
+            {} if from_scene else dict(scene.params),
+            {**(dict(scene.params) if from_scene else {}), **(params or {})},
+            where="the scene's and the given options")
+    except ValueError as err:
+        raise SceneError(str(err)) from None
+    n_c = pre.n_c if (pre.n_c is not None and method in pre.methods) else scene.n_c
+    scene = dataclasses.replace(scene, options=tuple(sorted(opts_d.items())),
+                                params=tuple(sorted(prm_d.items())), preset=pre.name, n_c=n_c)
     dtype = jnp.float64 if precision == "f64" else jnp.float32
     L, R = scene.left, scene.right
     dxl, dxr = scene.dx, scene.dx_right
@@ -448,7 +475,7 @@ def build(scene: Scene, method: str = "pecm", *, dx: float | None = None,
     opts = Options(method=method, n_c=scene.n_c, **dict(scene.options))
     kernel = get_kernel(opts.kernel)
     # ghosts: enough clouds beyond each end to fill one kernel support of the edge cloud
-    n_g = int(math.ceil(kernel.support * scene.h0_over_dx)) + 1
+    n_g = int(math.ceil(kernel.support * scene.h0_over_dx)) + 1 if scene.boundary == "ghosts" else 0
     kl = np.arange(n_l + n_g)[::-1]
     kr = np.arange(n_r + n_g)
     xl = x0 - (kl + 0.5) * dxl

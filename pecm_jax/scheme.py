@@ -102,6 +102,12 @@ class Options:
       gradients (:func:`limited_difference`; an extension). In smooth flow they are O(h³), so
       the artificial terms no longer make the scheme first order; across a jump the limiter
       gives the raw difference back. The physical terms (v_ij in 23–25) are unchanged.
+    - ``terms``: PECM's pair terms — ``'paper'``: the factors (19)–(22) and rates (23)–(25) as
+      printed (:class:`pecm_jax.pecm.PECM`), or ``'godunov'``: the conservative Godunov-type
+      PECM of the ``accurate`` preset (:class:`pecm_jax.gpecm.GodunovPECM`; an extension: a
+      pairwise Riemann problem in place of Π, Φ and H, antisymmetric pair forces of the
+      mass-weighted corrected kernel (16)–(18), total energy evolved; docs/accurate_scheme.md).
+      Only for ``method='pecm'``.
     """
 
     method: str = "pecm"
@@ -116,17 +122,21 @@ class Options:
     kernel_h: str = "h_i"
     pressure: str = "p_j"
     reconstruct: str = "off"
+    terms: str = "paper"
 
     def __post_init__(self):
         choices = dict(method=("pecm", "rkpm"), n_c=(0, 1), heat_density=("harmonic", "mean"),
                        pi2_density=("harmonic", "mean"), mu_h=("h_ij", "h_j"),
                        heat_pairs=("all", "same_material"), gradient=("frozen", "renormalised"),
                        kernel_h=("h_i", "h_ij"), pressure=("p_j", "difference"),
-                       reconstruct=("off", "van_leer"))
+                       reconstruct=("off", "van_leer"), terms=("paper", "godunov"))
         for k, allowed in choices.items():
             if getattr(self, k) not in allowed:
                 raise ValueError(f"option {k} must be one of {allowed}, got {getattr(self, k)!r}")
         get_kernel(self.kernel)
+        if self.terms != "paper" and self.method != "pecm":
+            raise ValueError(f"option terms={self.terms!r} is a PECM term set; method "
+                             f"{self.method!r} takes terms='paper'")
         if not (self.heat_gate_tol >= 0.0):
             raise ValueError(f"heat_gate_tol must be >= 0, got {self.heat_gate_tol}")
 
@@ -316,11 +326,16 @@ def pecm_rate_terms(b_j, p_i, p_j, v_ij, phi, pi1, pi2, h_flux, grad_r, grad_p):
 
 
 class Rates(eqx.Module):
+    """Time derivatives of every cloud. ``E``: for a scheme that evolves the total specific
+    energy E = e + v²/2 (conservative in time as well, :mod:`pecm_jax.integrate`), dE/dt, with
+    ``e`` then dE/dt − v dv/dt; ``None`` for schemes that evolve e."""
+
     x: Array
     v: Array
     rho: Array
     e: Array
     h: Array
+    E: Array | None = None
 
 
 def eos(clouds: Clouds, mats: MaterialTable):

@@ -427,6 +427,8 @@ def _cmd_order(args):
     from .cli import _load_options
     kw = {"precision": args.precision, "params": _json_arg(args.params, "--params"),
           "options": _load_options(args.options)}
+    if args.preset is not None:
+        kw["preset"] = args.preset
     from .scene import load_scene
     from .smooth import get_smooth, is_smooth
     scene = get_smooth(args.scene) if is_smooth(args.scene) else load_scene(args.scene)
@@ -446,7 +448,11 @@ def _cmd_order(args):
                "precision": args.precision, "metric": args.metric, "runs": {}}
     stem = f"order_{name}" + (f"_{args.tag}" if args.tag else "")
     for m in methods:
-        setups = resolution_setups(args.scene, m, dxs, **kw)
+        from .presets import get_preset
+        mkw = dict(kw)
+        if m not in get_preset(kw.get("preset")).methods:
+            mkw.pop("preset", None)           # a PECM preset: RKPM keeps the baseline
+        setups = resolution_setups(args.scene, m, dxs, **mkw)
         res = sweep(setups, progress=not args.quiet, label=name)
         if not lead:
             continue
@@ -508,6 +514,8 @@ def add_cli(sub):
                    "inline JSON or a JSON file (e.g. '{\"alpha\": 0, \"delta\": 0}')")
     o.add_argument("--options", default=None, help="scheme options, inline JSON or a JSON file "
                    "(e.g. '{\"kernel_h\": \"h_ij\"}')")
+    from .cli import _add_preset_arg
+    _add_preset_arg(o)
     o.add_argument("--metric", default="L1", choices=("L1", "L1_norm", "Linf", "Linf_norm"))
     o.add_argument("--out-dir", default="results", help="where the json and figure go")
     o.add_argument("--plot", default=None, help="figure path (default OUT_DIR/order_SCENE.png)")

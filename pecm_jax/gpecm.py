@@ -1,0 +1,215 @@
+"""Godunov-type conservative PECM (the ``accurate`` preset) as a term set over the pair engine.
+
+An extension, not in the paper (docs/accurate_scheme.md). It replaces the artificial terms Π,
+Φ and H (19)–(22) and the non-conservative forms (24)–(25) by a Riemann problem between the two
+clouds of each pair, as Godunov SPH does for SPH (Inutsuka 2002, J. Comput. Phys. 179; Murante
+et al. 2011, MNRAS 417; Puri & Ramachandran 2014, J. Comput. Phys. 270):
+
+- the pair's two states are the clouds' velocity and pressure extrapolated to the pair's
+  midpoint with one-sided, MC-limited slopes (:func:`one_sided_slope_terms`, :func:`mc_slope`,
+  :func:`midpoint_states`): second order in smooth flow, first order at a jump;
+- an approximate Riemann solver with two-shock impedances (:func:`riemann_two_shock`) gives the
+  interface pressure P*_ij and velocity v*_ij; it needs only ρ and c, so it serves every EOS
+  and pairs of different materials;
+- the pair force is antisymmetric, F_ij = −P*_ij G_ij with G_ij = b_i b_j (∇_iW^R_ij −
+  ∇_jW^R_ji) (:func:`antisymmetric_gradient`; the corrected kernel of eqs. 8–10), so total
+  momentum is conserved pair by pair;
+- the total specific energy E = e + v²/2 is evolved with the work of the same forces at the
+  interface velocity, m_i dE_i/dt = Σ_j F_ij · v*_ij: since F_ji = −F_ij and v*_ji = v*_ij,
+  Σ_i m_i E_i is conserved to round-off, in time as well (the integrator updates E, not e);
+- the continuity equation (23) takes a pair velocity v_c in place of v_ij + Φ_ij,
+  dρ_i/dt = ρ_i Σ_j b_j 2 (v_i − v_c,ij) ∇_iW^R_ij: v* across the material interface, and
+  between clouds of one material the pressure-driven :func:`continuity_velocity` (in smooth
+  flow both tend to (v_i + v_j)/2, and the equation to eq. 23 with Φ = 0). Mass is Σ_i m_i,
+  constant.
+
+PECM's mass-weighted kernel W^P (16)–(18) is *not* used: in an antisymmetric force it breaks
+Model 2's exactness (see :func:`antisymmetric_gradient`).
+
+Parameters (array leaves of :class:`~pecm_jax.scheme.Params`): α scales the acoustic impedance
+ρc and β the shock term of the two-shock impedance; τ is the CFL number. The other Table III
+parameters take no part.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from .engine import Scheme, Side
+from .kernels import get_kernel
+from .scheme import Options, Params, PairGeometry, corrected_gradient
+
+__all__ = ["GodunovPECM", "midpoint_states", "riemann_two_shock", "antisymmetric_gradient",
+           "godunov_rate_terms"]
+
+
+def one_sided_slope_terms(q_i, q_j, w, d, M):
+    """Per-pair terms of the one-sided least-squares slopes of q at cloud i (d = x_j − x_i,
+    w the pair's kernel weight b_j W_ij): (num, den) on the side d < 0 and on the side d > 0,
+    num = Σ w (q_j − q_i) d, den = Σ w d²; the slope of a side is num/den (exact for linear q)."""
+    lo, hi = M & (d < 0.0), M & (d > 0.0)
+    num, den = w * (q_j - q_i) * d, w * d * d
+    z = jnp.zeros_like(num)
+    return (jnp.where(lo, num, z), jnp.where(hi, num, z)), (jnp.where(lo, den, z),
+                                                             jnp.where(hi, den, z))
+
+
+def mc_slope(s_lo, s_hi):
+    """The monotonised-central limited slope of the two one-sided slopes (van Leer 1977):
+    sign · min(2|s₋|, 2|s₊|, |s₋ + s₊|/2) where they agree in sign, else 0 (an extremum, or a
+    jump on one side: first order there). Exact for linear data (s₋ = s₊)."""
+    ok = s_lo * s_hi > 0.0
+    m = jnp.minimum(jnp.minimum(2.0 * jnp.abs(s_lo), 2.0 * jnp.abs(s_hi)),
+                    0.5 * jnp.abs(s_lo + s_hi))
+    return jnp.where(ok, jnp.sign(s_lo) * m, 0.0)
+
+
+def midpoint_states(q_i, q_j, s_i, s_j, r):
+    """(q_i*, q_j*): the values of clouds i and j extrapolated linearly to the pair's midpoint
+    with their limited slopes s_i, s_j (:func:`mc_slope`); r = x_i − x_j. Each moves by at
+    most half the pair's jump towards the other, so they lie between q_i and q_j, in order (no
+    anti-diffusion on a pair wider than the slopes' stencil). With zero slopes they are q_i and
+    q_j (first order)."""
+    half = 0.5 * (q_j - q_i)             # half the jump from i towards j
+
+    def clip(a, hj):                     # a move a towards the partner, at most hj, never away
+        return jnp.where(a * hj > 0.0, jnp.sign(hj) * jnp.minimum(jnp.abs(a), jnp.abs(hj)), 0.0)
+
+    return q_i + clip(-0.5 * s_i * r, half), q_j + clip(0.5 * s_j * r, -half)
+
+
+def impedances(rho_l, u_l, c_l, rho_r, u_r, c_r, alpha, beta):
+    """Two-shock (Dukowicz-type) impedances W_K = ρ_K (α c_K + β max(u_l − u_r, 0)) of the
+    left (smaller x) and right states: the acoustic impedance ρc plus a shock term that grows
+    with the compression."""
+    comp = jnp.maximum(u_l - u_r, 0.0)
+    return rho_l * (alpha * c_l + beta * comp), rho_r * (alpha * c_r + beta * comp)
+
+
+def riemann_two_shock(p_l, u_l, w_l, p_r, u_r, w_r, p_floor, mask):
+    """Interface pressure and velocity (P*, u*) of the Riemann problem between a left state
+    (at smaller x) and a right state with impedances W_l, W_r (:func:`impedances`):
+
+        P* = (W_r p_l + W_l p_r + W_l W_r (u_l − u_r)) / (W_l + W_r),
+        u* = (W_l u_l + W_r u_r + p_l − p_r) / (W_l + W_r).
+
+    With β = 0 it is the acoustic (linearised) solver; with α = 1 and β = (γ + 1)/4 it is exact
+    for a symmetric strong-shock collision of an ideal gas (Noh: P* = 4/3). It needs only ρ and
+    c, so it holds for any EOS and at an interface of two materials. P* is floored at
+    ``p_floor`` (0 between two no-tension materials, −∞ otherwise). Where W_l + W_r vanishes
+    (a pair at rest in vacuum) or outside ``mask``, P* = (p_l + p_r)/2, u* = (u_l + u_r)/2
+    (double-where: no division by zero in either pass)."""
+    du = u_l - u_r
+    den = w_l + w_r
+    ok = mask & (den > 0.0)
+    inv = jnp.where(ok, 1.0 / jnp.where(ok, den, 1.0), 0.0)
+    p_star = jnp.where(ok, (w_r * p_l + w_l * p_r + w_l * w_r * du) * inv, 0.5 * (p_l + p_r))
+    u_star = jnp.where(ok, (w_l * u_l + w_r * u_r + p_l - p_r) * inv, 0.5 * (u_l + u_r))
+    return jnp.maximum(p_star, p_floor), u_star
+
+
+def continuity_velocity(p_l, u_l, w_l, p_r, u_r, w_r, mask):
+    """The pair velocity of the continuity equation between clouds of one material,
+    u_c = (u_l + u_r)/2 + (p_l − p_r)/(W_l + W_r): the pressure-driven part of the Riemann
+    solver's u* without its impedance-weighted mean. (u* itself, inside one material, compresses
+    the light side of a shock too much while the clouds move with v: Noh's plateau comes out
+    4.6 % too dense with it, 0.4 % with u_c; docs/accurate_scheme.md.) On a pair it plays the
+    part of PECM's velocity factor Φ (22), δ h (p_i − p_j)/(c ρ) ∼ (p_l − p_r)/(W_l + W_r).
+    Across the material interface the scheme takes u* (the interface moves with it)."""
+    den = w_l + w_r
+    ok = mask & (den > 0.0)
+    return 0.5 * (u_l + u_r) + jnp.where(ok, (p_l - p_r) / jnp.where(ok, den, 1.0), 0.0)
+
+
+def antisymmetric_gradient(b_i, b_j, grad_ij, grad_ji):
+    """G_ij = b_i b_j (∇_iW^R_ij − ∇_jW^R_ji), the geometric factor of the pair force, from the
+    corrected kernel with volume weights (eqs. 8–10). G_ji = −G_ij, so the pair forces cancel;
+    and with a uniform pressure on a uniform lattice Σ_j G_ij = 0 whatever the densities, so
+    Model 2 stays exact. (The mass-weighted W^P of eqs. 16–18 in the same antisymmetric form,
+    m_i b_j ∇_iW^P_ij − m_j b_i ∇_jW^P_ji, gives Σ_j G_ij = ΔX Σ_j m_j a_j ∇W_ij ≠ 0 next to
+    a density jump: Model 2 then errs by 2–5 %; docs/accurate_scheme.md.)"""
+    return b_i * b_j * (grad_ij - grad_ji)
+
+
+def godunov_rate_terms(b_j, v_i, v_c, v_star, p_star, G, grad_r):
+    """Pair terms of the conservative PECM rates, before the outer ρ_i and 1/m_i:
+
+        dρ_i/dt = ρ_i Σ_j b_j 2 (v_i − v_c,ij) ∇_iW^R_ij           (v_c: continuity_velocity)
+        dv_i/dt = −(1/m_i) Σ_j P*_ij G_ij
+        dE_i/dt = −(1/m_i) Σ_j P*_ij v*_ij G_ij                   (E = e + v²/2)
+    """
+    return (2.0 * b_j * (v_i - v_c) * grad_r, -p_star * G, -p_star * v_star * G)
+
+
+class GodunovPECM(Scheme):
+    """The conservative Godunov-type PECM term set (``Options(terms='godunov')``)."""
+
+    weights = ("b",)
+    energy = "total"
+    own_slopes = True
+    uses_factor_inputs = False
+
+    def slope_terms(self, I: Side, J: Side, g: PairGeometry):
+        """One-sided least-squares slopes of v and p (:func:`one_sided_slope_terms`), weighted
+        by b_j W_ij."""
+        M = g.mask
+        d = -g.r
+        w = jnp.where(M, J["b"], 0.0) * g.w
+        return tuple(one_sided_slope_terms(I[q], J[q], w, d, M) for q in ("v", "p"))
+
+    def slopes(self, sums) -> dict:
+        out = {}
+        for q, ((n_lo, n_hi), (d_lo, d_hi)) in zip(("v", "p"), sums):
+            side = lambda n, d: jnp.where(d > 0.0, n / jnp.where(d > 0.0, d, 1.0), 0.0)
+            out[f"s{q}"] = mc_slope(side(n_lo, d_lo), side(n_hi, d_hi))
+        return out
+
+    def cloud_fields(self, f: dict, opts: Options, mats) -> dict:
+        nt = mats.no_tension[f["material"]]
+        return {"p_floor": jnp.where(nt, 0.0, -jnp.inf).astype(f["p"].dtype),
+                "mat": f["material"]}
+
+    def rate_terms(self, I: Side, J: Side, pv: dict, params: Params, opts: Options):
+        M, g = pv["M"], pv["g"]
+        r = g.r
+        # the partner's corrected gradient ∇_jW^R_ji: its own coefficients, r_ji = −r_ij, and
+        # the kernel of h_ij (symmetric: ∇_jW_ji = −∇_iW_ij) or of h_j
+        if opts.kernel_h == "h_ij":
+            w_ji, dw_ji = g.w, -g.dw
+        else:
+            w, dw = get_kernel(opts.kernel).w_dw(-r, J["h"])
+            w_ji, dw_ji = jnp.where(M, w, 0.0), jnp.where(M, dw, 0.0)
+        geo_ji = PairGeometry(mask=M, r=-r, w=w_ji, dw=dw_ji)
+        grad_ji = corrected_gradient(J["a0_b"], J["a1_b"], geo_ji, opts.n_c)
+        b_j = pv["b_j"]
+        G = antisymmetric_gradient(I["b"], b_j, pv["grad_b"], grad_ji)
+        # the pair's axis: left = the cloud at smaller x; velocities along it
+        s = jnp.where(r >= 0.0, 1.0, -1.0)
+        if opts.reconstruct != "off":
+            v_i, v_j = midpoint_states(I["v"], J["v"], I["sv"], J["sv"], r)
+            p_i, p_j = midpoint_states(I["p"], J["p"], I["sp"], J["sp"], r)
+        else:
+            v_i, v_j, p_i, p_j = I["v"], J["v"], I["p"], J["p"]
+        # left = j, right = i along s (r = x_i − x_j, s = sign r)
+        u_l, u_r = s * v_j, s * v_i
+        w_l, w_r = impedances(J["rho"], u_l, J["c"], I["rho"], u_r, I["c"], params.alpha,
+                              params.beta)
+        p_star, u_star = riemann_two_shock(p_j, u_l, w_l, p_i, u_r, w_r,
+                                           jnp.maximum(I["p_floor"], J["p_floor"]), M)
+        v_star = jnp.where(M, s * u_star, 0.0)
+        p_star = jnp.where(M, p_star, 0.0)
+        # the continuity equation's pair velocity: u* across the material interface (the
+        # interface moves with it, and so do the clouds beside it), the pressure-driven
+        # continuity_velocity between clouds of one material (their positions follow v)
+        u_c = jnp.where(I["mat"] == J["mat"],
+                        continuity_velocity(p_j, u_l, w_l, p_i, u_r, w_r, M), u_star)
+        v_c = jnp.where(M, s * u_c, 0.0)
+        return godunov_rate_terms(b_j, jnp.where(M, I["v"], 0.0), v_c, v_star, p_star, G,
+                                  pv["grad_b"])
+
+    def finish(self, sums, f: dict):
+        drho, dv, dE = sums
+        m = f["m"]
+        pos = m > 0.0                                   # padding clouds have no mass
+        inv_m = jnp.where(pos, 1.0 / jnp.where(pos, m, 1.0), 0.0)
+        return f["rho"] * drho, dv * inv_m, dE * inv_m
