@@ -2,7 +2,7 @@
 completed-accurate, completed-inaccurate or stopped-with-diagnostic.
 
     python benchmarks/stress.py run [--quick] [--methods pecm rkpm] [--tag base]
-                                    [--option heat_density=mean ...]
+                                    [--option heat_density=mean ...] [--preset accurate]
     python benchmarks/stress.py report [--tags base ...]     # writes the tables and heat maps
     python benchmarks/stress.py overhead [--sizes 256 10000]  # cost of the runtime diagnostics
 
@@ -55,7 +55,7 @@ def cmd_run(args):
         t0 = time.perf_counter()
         outs = S.run_cases(cases, method, n_per_district=args.n, options=options,
                            progress=True, max_reallocations=args.max_reallocations,
-                           step_factor=args.step_factor)
+                           step_factor=args.step_factor, preset=args.preset)
         wall = time.perf_counter() - t0
         rows = [dict(material=o.case.material, density_ratio=o.case.density_ratio,
                      pressure_ratio=("inf" if math.isinf(o.case.pressure_ratio)
@@ -64,7 +64,8 @@ def cmd_run(args):
                      error_at_x=None if math.isnan(o.error_at_x) else o.error_at_x,
                      errors=o.errors, status=o.status, steps=o.steps, t=o.t, t_end=o.t_end,
                      wall=o.wall) for o in outs]
-        meta = dict(tag=args.tag, method=method, options=options, n_per_district=args.n,
+        meta = dict(tag=args.tag, method=method, options=options, preset=args.preset,
+                    n_per_district=args.n,
                     max_reallocations=args.max_reallocations, step_factor=args.step_factor,
                     quick=args.quick, bound=S.BOUND, wall=wall, jax=jax.__version__,
                     cases=len(cases))
@@ -269,6 +270,7 @@ def main(argv=None):
     r.add_argument("--step-factor", type=int, default=20,
                    help="step limit: this many times the initial-step estimate (+100)")
     r.add_argument("--tag", default="base")
+    r.add_argument("--preset", default=None, help="a scheme preset (pecm_jax.presets)")
     r.add_argument("--option", action="append", default=[],
                    help="scheme Options override key=value (repeatable)")
     r.set_defaults(fn=cmd_run)

@@ -165,8 +165,13 @@ class GodunovPECM(Scheme):
         return out
 
     def cloud_fields(self, f: dict, opts: Options, mats) -> dict:
+        """The pressure floor of each cloud's material: 0 for a no-tension material, else the
+        pressure its EOS reaches at vanishing density with the cloud's e (0 for an ideal gas,
+        −γp∞ for a stiffened gas, −c0²ρ0 for the paper's family): the Riemann problem's P*
+        never goes below what the material can hold."""
         nt = mats.no_tension[f["material"]]
-        return {"p_floor": jnp.where(nt, 0.0, -jnp.inf).astype(f["p"].dtype),
+        p_vac = mats.pressure(1e-9 * f["rho"], f["e"], f["material"])
+        return {"p_floor": jnp.where(nt, 0.0, jnp.minimum(p_vac, 0.0)).astype(f["p"].dtype),
                 "mat": f["material"]}
 
     def rate_terms(self, I: Side, J: Side, pv: dict, params: Params, opts: Options):
@@ -194,16 +199,17 @@ class GodunovPECM(Scheme):
         u_l, u_r = s * v_j, s * v_i
         w_l, w_r = impedances(J["rho"], u_l, J["c"], I["rho"], u_r, I["c"], params.alpha,
                               params.beta)
-        p_star, u_star = riemann_two_shock(p_j, u_l, w_l, p_i, u_r, w_r,
-                                           jnp.maximum(I["p_floor"], J["p_floor"]), M)
+        floor = jnp.maximum(I["p_floor"], J["p_floor"])
+        p_raw, u_star = riemann_two_shock(p_j, u_l, w_l, p_i, u_r, w_r, -jnp.inf, M)
+        p_star = jnp.where(M, jnp.maximum(p_raw, floor), 0.0)
         v_star = jnp.where(M, s * u_star, 0.0)
-        p_star = jnp.where(M, p_star, 0.0)
         # the continuity equation's pair velocity: u* across the material interface (the
         # interface moves with it, and so do the clouds beside it), the pressure-driven
-        # continuity_velocity between clouds of one material (their positions follow v)
+        # continuity_velocity between clouds of one material (their positions follow v); a
+        # pair pulling apart past the no-tension floor (a gap opening) does not couple at all
         u_c = jnp.where(I["mat"] == J["mat"],
                         continuity_velocity(p_j, u_l, w_l, p_i, u_r, w_r, M), u_star)
-        v_c = jnp.where(M, s * u_c, 0.0)
+        v_c = jnp.where(M & (p_raw >= floor), s * u_c, jnp.where(M, I["v"], 0.0))
         return godunov_rate_terms(b_j, jnp.where(M, I["v"], 0.0), v_c, v_star, p_star, G,
                                   pv["grad_b"])
 

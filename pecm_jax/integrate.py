@@ -120,8 +120,8 @@ def _apply(c0: Clouds, r, dt) -> Clouds:
     """ψ = ψ0 + dt ψ̇ for movable clouds; ghosts only move (x += dt v); padding stays.
 
     For a scheme that evolves the total energy (``r.E`` given), E = e + v²/2 is updated,
-    E = E0 + dt Ė, and e = E − v²/2 with the updated v: then Σ m E changes by exactly
-    dt Σ m Ė (zero for a conservative scheme), at both stages."""
+    E = E0 + dt Ė, and e = E − v²/2 with the updated v: then Σ m E changes by dt Σ m Ė (zero
+    for a conservative scheme) up to round-off, at both stages."""
     mov = c0.active & ~c0.ghost
     upd = lambda a, da: a + jnp.where(mov, dt * da, 0.0)
     x = c0.x + jnp.where(c0.active, dt * r.x, 0.0)
@@ -129,7 +129,15 @@ def _apply(c0: Clouds, r, dt) -> Clouds:
     if r.E is None:
         e = upd(c0.e, r.e)
     else:
-        e = jnp.where(mov, (c0.e + 0.5 * c0.v * c0.v + dt * r.E) - 0.5 * v * v, c0.e)
+        # e = E − v²/2 written as e0 + (dt Ė − ½(v − v0)(v + v0)): the change of e without the
+        # cancellation of E against v²/2 (a cold gas moving at km/s keeps e = 0 exactly)
+        de = dt * r.E - 0.5 * (v - c0.v) * (v + c0.v)
+        e_new = c0.e + de
+        # a round-off sign flip of an e that starts ≥ 0 (ideal gas at e ≈ 0) is set to 0: at
+        # most 64 ulp of the cloud's energy scale, the only departure from exact conservation
+        tiny = 64.0 * jnp.finfo(e_new.dtype).eps * (jnp.abs(c0.e) + 0.5 * (c0.v * c0.v + v * v))
+        e_new = jnp.where((e_new < 0.0) & (e_new > -tiny) & (c0.e >= 0.0), 0.0, e_new)
+        e = jnp.where(mov, e_new, c0.e)
     return eqx.tree_at(lambda c: (c.x, c.v, c.rho, c.e, c.h), c0,
                        (x, v, upd(c0.rho, r.rho), e, upd(c0.h, r.h)))
 

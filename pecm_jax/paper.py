@@ -82,6 +82,8 @@ CASES = {
     "sod": Case("sod", "sod", "scaled", title="Sod shock tube"),
     "sod720": Case("sod720", "sod", "fixed", 1.0 / 720.0, title="Sod shock tube, 720 clouds"),
     "noh": Case("noh", "noh", "scaled", title="Planar Noh problem"),
+    "blastwave": Case("blastwave", "blastwave", "fixed", 1.0 / 400.0,
+                      title="PySPH's blast wave, 400 clouds"),
     "copper_impact": Case("copper_impact", "copper_impact",
                           title="Copper–copper plate impact, Mie–Grüneisen" + _FLOOR),
     "al_steel_impact": Case("al_steel_impact", "al_steel_impact",

@@ -31,9 +31,9 @@ class Preset(abc.ABC):
     name: ClassVar[str]
     summary: ClassVar[str]
     methods: ClassVar[tuple] = ("pecm",)
-    #: the correction order n_c the preset sets (None: the scene's); it overrides the scene's
-    #: n_c (the paper's scenes spell out n_c = 0)
-    n_c: ClassVar[int | None] = None
+    #: the scene numerics the preset sets (``n_c``, ``h0_over_dx``); they override the scene's
+    #: (the paper's scenes spell out Table III's n_c = 0 and h0 = 1.5 ΔX)
+    numerics: ClassVar[dict] = {}
 
     @property
     @abc.abstractmethod
@@ -60,8 +60,8 @@ class Preset(abc.ABC):
         return {**self.options, **options}, {**params_under, **self.params, **params_over}
 
     def describe(self) -> str:
-        opts = ", ".join([f"{k}={v!r}" for k, v in self.options.items()]
-                         + ([f"n_c={self.n_c}"] if self.n_c is not None else [])) or "(none)"
+        opts = ", ".join(f"{k}={v!r}" for k, v in {**self.options, **self.numerics}.items()
+                         ) or "(none)"
         pars = ", ".join(f"{k}={v:g}" for k, v in self.params.items()) or "(Table III)"
         return (f"{self.name}: {self.summary}\n    methods: {', '.join(self.methods)}\n"
                 f"    options: {opts}\n    parameters: {pars}")
@@ -87,12 +87,13 @@ class PaperPreset(Preset):
 class AccuratePreset(Preset):
     """The conservative Godunov-type PECM (:mod:`pecm_jax.gpecm`): a pairwise two-shock Riemann
     problem on limited midpoint states, antisymmetric pair forces, total energy evolved, the
-    pair smoothing length h_ij and the renormalised, linearly corrected (n_c = 1) gradient.
+    pair smoothing length h_ij, the renormalised, linearly corrected (n_c = 1) gradient, and
+    h0 = 1.2 ΔX (sharper shocks than Table III's 1.5 ΔX; docs/accurate_scheme.md).
     Uncalibrated parameters: α = 1, β = 2 (as Table III, here the impedance's acoustic and
     shock coefficients), τ = 0.25."""
 
     name = "accurate"
-    n_c = 1
+    numerics = {"n_c": 1, "h0_over_dx": 1.2}
     summary = ("conservative Godunov-type PECM: pairwise Riemann problem, antisymmetric "
                "pair forces, total energy (docs/accurate_scheme.md)")
 

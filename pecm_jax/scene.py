@@ -442,9 +442,9 @@ def build(scene: Scene, method: str = "pecm", *, dx: float | None = None,
             where="the scene's and the given options")
     except ValueError as err:
         raise SceneError(str(err)) from None
-    n_c = pre.n_c if (pre.n_c is not None and method in pre.methods) else scene.n_c
+    numerics = pre.numerics if method in pre.methods else {}
     scene = dataclasses.replace(scene, options=tuple(sorted(opts_d.items())),
-                                params=tuple(sorted(prm_d.items())), preset=pre.name, n_c=n_c)
+                                params=tuple(sorted(prm_d.items())), preset=pre.name, **numerics)
     dtype = jnp.float64 if precision == "f64" else jnp.float32
     L, R = scene.left, scene.right
     dxl, dxr = scene.dx, scene.dx_right

@@ -224,7 +224,8 @@ def run_one(setup, max_steps: int, chunk_steps: int = 100, block: int = 25,
 def run_cases(cases, method: str, *, n_per_district: int = 100, step_factor: int = 20,
               k_half: int | None = None, options: dict | None = None, check: bool = True,
               bound: float = BOUND, progress: bool = True, reach: float = 0.5,
-              chunk_steps: int = 100, max_reallocations: int = 4) -> list[Outcome]:
+              chunk_steps: int = 100, max_reallocations: int = 4,
+              preset: str | None = None) -> list[Outcome]:
     """Run ``cases`` with ``method`` one after another and classify each (:class:`Outcome`).
 
     All cases of a matrix have one padded shape, so they share one compiled chunk (a plain
@@ -238,7 +239,7 @@ def run_cases(cases, method: str, *, n_per_district: int = 100, step_factor: int
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             s = build(scene_of(c, n_per_district, reach=reach, options=opts), method,
-                      k_half=k_half, check=check)
+                      k_half=k_half, check=check, preset=preset)
         cap = step_factor * _estimate(s) + 100
         tc = time.perf_counter()
         clouds, t, steps, rep = run_one(s, cap, chunk_steps=chunk_steps,

@@ -199,7 +199,8 @@ def test_presets_are_listed_and_set_what_they_say(capsys):
     acc = get_preset("accurate")
     for k, v in acc.options.items():
         assert getattr(s.model.opts, k) == v
-    assert s.model.opts.n_c == acc.n_c
+    assert s.model.opts.n_c == acc.numerics["n_c"]
+    assert s.scene.h0_over_dx == acc.numerics["h0_over_dx"]
     for k, v in acc.params.items():
         assert float(getattr(s.params, k)) == v
     # explicit parameters win over the preset's; the resolved scene builds again unchanged
