@@ -116,6 +116,10 @@ class Frame:
             return self.pairs.mask[o + self.kh]
         return jax.lax.dynamic_index_in_dim(self.pairs.mask, o + self.kh, keepdims=False)
 
+    def window(self, term, offsets):
+        """Σ of ``term(I, J, M)`` over the window ``offsets`` only (no extra pairs)."""
+        return self._window(term, offsets)
+
     def _window(self, term, offsets):
         own = Side(lambda k: self.fields[k])
 
@@ -160,8 +164,9 @@ class Scheme(abc.ABC):
     #: E = e + v²/2; the integrator then updates E, conservatively in time)
     energy: str = "internal"
 
-    #: True: with ``reconstruct`` on, the scheme limits its own slopes (:meth:`slope_terms`,
-    #: :meth:`slopes`) in place of the engine's cloud gradients g_v, g_e, g_p
+    #: True: with ``reconstruct`` on, the scheme limits its own slopes (:meth:`slope_terms`
+    #: over each cloud's nearest neighbour on either side, and :meth:`slopes`) in place of the
+    #: engine's cloud gradients g_v, g_e, g_p
     own_slopes: bool = False
     #: the pair values of :func:`factor_inputs` (the paper's modularizing factors) are handed to
     #: :meth:`rate_terms`
@@ -261,6 +266,7 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
     offs_pairs = [o for o in offs if o != 0] if n_c == 0 else offs
     renorm = opts.gradient == "renormalised"
     geo = lambda I, J, M: pair_geometry(I, J, M, kernel, opts.kernel_h)
+    own_slopes = opts.reconstruct != "off" and scheme.own_slopes
 
     def pass_moments(I, J, M):
         g = geo(I, J, M)
@@ -271,13 +277,18 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
         if renorm:
             for w in scheme.weights:
                 out = out + renormalisation_moments(wj[w], g, n_c)
-        if n_c == 0:
+        if n_c == 0 and scheme.uses_factor_inputs:
             # C_i is constant over i's pairs, so Σ_j b_j v_ij C_i ∇W_ij = C_i Σ_j b_j v_ij ∇W_ij:
             # the divergence needs no pass of its own.
             out = out + (wj["b"] * jnp.where(M, I["v"] - J["v"], 0.0) * g.dw,)
         return out
 
     mom = fr.pass_(pass_moments, offs)
+    if own_slopes:
+        # the nearest cloud on each side: the window offsets ±1 of the sorted frame (a cloud
+        # beyond the support there is no pair: that side's slope is 0, first order)
+        slopes = scheme.slopes(fr.window(lambda I, J, M: scheme.slope_terms(I, J, geo(I, J, M)),
+                                         [o for o in (-1, 1) if o in offs]))
     mom = tuple(cb(a) for a in mom)
     nm = 1 if n_c == 0 else 3
     nw = len(scheme.weights)
@@ -300,10 +311,7 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
         return pv
 
     recon = opts.reconstruct != "off"
-    own_slopes = recon and scheme.own_slopes
     if own_slopes:
-        slopes = scheme.slopes(fr.pass_(lambda I, J, M: scheme.slope_terms(I, J, geo(I, J, M)),
-                                        offs_pairs))
         recon = False
     if recon:
         def pass_grads(I, J, M):
@@ -314,18 +322,19 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
                          for q in (pv["v_ij"], d("e"), d("p")))
 
         grads = fr.pass_(pass_grads, offs_pairs)
-    if n_c == 0:
-        div_v = -coef["b"][0] * mom[-1]
-    elif recon:
-        div_v = grads[0]
-    else:
-        def pass_div(I, J, M):
-            pv = common(I, J, M)
-            return divergence_term(pv["b_j"], pv["v_ij"], pv["grad_b"])
+    more = {}
+    if scheme.uses_factor_inputs:        # ζ (under eq. 12) enters the paper's heat fluxes only
+        if n_c == 0:
+            div_v = -coef["b"][0] * mom[-1]
+        elif recon:
+            div_v = grads[0]
+        else:
+            def pass_div(I, J, M):
+                pv = common(I, J, M)
+                return divergence_term(pv["b_j"], pv["v_ij"], pv["grad_b"])
 
-        div_v = fr.pass_(pass_div, offs_pairs)
-    z = cb(zeta(h, c, div_v, params.g1, params.g2))
-    more = {"z": z}
+            div_v = fr.pass_(pass_div, offs_pairs)
+        more["z"] = cb(zeta(h, c, div_v, params.g1, params.g2))
     if recon:
         more.update({f"g{k}": cb(q) for k, q in zip("vep", grads)})
     if own_slopes:

@@ -43,15 +43,15 @@ __all__ = ["GodunovPECM", "midpoint_states", "riemann_two_shock", "antisymmetric
            "godunov_rate_terms"]
 
 
-def one_sided_slope_terms(q_i, q_j, w, d, M):
-    """Per-pair terms of the one-sided least-squares slopes of q at cloud i (d = x_j − x_i,
-    w the pair's kernel weight b_j W_ij): (num, den) on the side d < 0 and on the side d > 0,
-    num = Σ w (q_j − q_i) d, den = Σ w d²; the slope of a side is num/den (exact for linear q)."""
-    lo, hi = M & (d < 0.0), M & (d > 0.0)
-    num, den = w * (q_j - q_i) * d, w * d * d
-    z = jnp.zeros_like(num)
-    return (jnp.where(lo, num, z), jnp.where(hi, num, z)), (jnp.where(lo, den, z),
-                                                             jnp.where(hi, den, z))
+def one_sided_slope_terms(qs_i, qs_j, w, d, M):
+    """Per-pair terms of the one-sided least-squares slopes at cloud i of the fields ``qs``
+    (d = x_j − x_i, w the pair's weight b_j W_ij): for each field (num₋, num₊), num = Σ w
+    (q_j − q_i) d over the side d < 0 or d > 0, then the shared (den₋, den₊), den = Σ w d²; a
+    side's slope is num/den (exact for linear q)."""
+    lo = jnp.where(M & (d < 0.0), w, 0.0)
+    hi = jnp.where(M & (d > 0.0), w, 0.0)
+    nums = tuple(((q_j - q_i) * d * lo, (q_j - q_i) * d * hi) for q_i, q_j in zip(qs_i, qs_j))
+    return nums + ((d * d * lo, d * d * hi),)
 
 
 def mc_slope(s_lo, s_hi):
@@ -73,7 +73,7 @@ def midpoint_states(q_i, q_j, s_i, s_j, r):
     half = 0.5 * (q_j - q_i)             # half the jump from i towards j
 
     def clip(a, hj):                     # a move a towards the partner, at most hj, never away
-        return jnp.where(a * hj > 0.0, jnp.sign(hj) * jnp.minimum(jnp.abs(a), jnp.abs(hj)), 0.0)
+        return jnp.clip(a, jnp.minimum(hj, 0.0), jnp.maximum(hj, 0.0))
 
     return q_i + clip(-0.5 * s_i * r, half), q_j + clip(0.5 * s_j * r, -half)
 
@@ -150,19 +150,18 @@ class GodunovPECM(Scheme):
     uses_factor_inputs = False
 
     def slope_terms(self, I: Side, J: Side, g: PairGeometry):
-        """One-sided least-squares slopes of v and p (:func:`one_sided_slope_terms`), weighted
-        by b_j W_ij."""
+        """One-sided slopes of v and p (:func:`one_sided_slope_terms`) from the nearest
+        neighbour on each side (unit weights: a single pair per side)."""
         M = g.mask
-        d = -g.r
-        w = jnp.where(M, J["b"], 0.0) * g.w
-        return tuple(one_sided_slope_terms(I[q], J[q], w, d, M) for q in ("v", "p"))
+        return one_sided_slope_terms((I["v"], I["p"]), (J["v"], J["p"]),
+                                     jnp.ones_like(g.r), -g.r, M)
 
     def slopes(self, sums) -> dict:
-        out = {}
-        for q, ((n_lo, n_hi), (d_lo, d_hi)) in zip(("v", "p"), sums):
-            side = lambda n, d: jnp.where(d > 0.0, n / jnp.where(d > 0.0, d, 1.0), 0.0)
-            out[f"s{q}"] = mc_slope(side(n_lo, d_lo), side(n_hi, d_hi))
-        return out
+        (nv_lo, nv_hi), (np_lo, np_hi), (d_lo, d_hi) = sums
+        inv = lambda d: jnp.where(d > 0.0, 1.0 / jnp.where(d > 0.0, d, 1.0), 0.0)
+        i_lo, i_hi = inv(d_lo), inv(d_hi)
+        return {"sv": mc_slope(nv_lo * i_lo, nv_hi * i_hi),
+                "sp": mc_slope(np_lo * i_lo, np_hi * i_hi)}
 
     def cloud_fields(self, f: dict, opts: Options, mats) -> dict:
         """The pressure floor of each cloud's material: 0 for a no-tension material, else the
