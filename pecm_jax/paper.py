@@ -36,7 +36,8 @@ import numpy as np
 __all__ = ["PAPER_MODELS", "CASES", "DEFAULT_CASES", "Case", "CaseRun", "Reproduction",
            "reproduce", "case_setup", "run_case", "plot_case", "animate_case", "error_rows",
            "errors_markdown", "summary_rows", "summary_markdown", "interface_diagnostics",
-           "max_relative_error", "convergence_markdown"]
+           "max_relative_error", "convergence_markdown", "PINNED_DX", "pinned_table",
+           "write_pinned_table"]
 
 PAPER_MODELS = ("model1", "model2", "model3", "model4", "model5")
 MATERIAL_CASES = ("copper_impact", "al_steel_impact", "jwl_copper")
@@ -48,6 +49,9 @@ DISTRICT_COLORS = ("tab:blue", "tab:red")
 METHOD_MARKERS = {"pecm": "o", "rkpm": "x"}
 REFERENCE_DX = 1.0e-3
 TARGET_L1 = 0.02
+PINNED_DX = 2.0e-3         # the resolution of the pinned error tables (tests/data/)
+PINNED_COMMAND = ("python -c \"from pecm_jax.paper import write_pinned_table; "
+                  "write_pinned_table('tests/data/paper_errors_2mm.json')\"")
 
 
 @dataclass(frozen=True)
@@ -496,6 +500,33 @@ def convergence_markdown(csv_a, csv_b, method: str = "pecm") -> str:
                     cells.append("–")
             lines.append(f"| {c} | {'left' if d == 'd0' else 'right'} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def pinned_table(dx: float = PINNED_DX, models=PAPER_MODELS, methods=("pecm", "rkpm")) -> dict:
+    """The error tables of ``models`` × ``methods`` at paper spacing ``dx`` as a JSON-able dict:
+    for each run its status (``ok``, ``steps``, the status text) and the normalised L1 of ρ, v,
+    p, e per district (the cells of :func:`errors_markdown`, as fractions, not percent).
+
+    ``tests/test_paper_pinned.py`` holds the scheme to the table stored in
+    ``tests/data/paper_errors_2mm.json``; :func:`write_pinned_table` regenerates it."""
+    import jax
+    runs = [run_case(name, method, dx, progress=False) for name in models for method in methods]
+    out = {"dx": dx, "jax": jax.__version__, "command": PINNED_COMMAND, "runs": []}
+    for cr in runs:
+        if cr.failure:
+            raise RuntimeError(f"{cr.case.name} / {cr.method}: {cr.failure}")
+        l1 = {k: {d: cr.errors[k][d]["L1_norm"] for d in ("d0", "d1")} for k, _ in FIELDS}
+        out["runs"].append({"case": cr.case.name, "method": cr.method, "ok": cr.ok,
+                            "steps": cr.result.steps, "status": cr.status_text, "L1_norm": l1})
+    return out
+
+
+def write_pinned_table(path, dx: float = PINNED_DX, **kw) -> Path:
+    """Write :func:`pinned_table` to ``path`` (JSON); returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(pinned_table(dx, **kw), indent=1) + "\n")
+    return path
 
 
 # ---------------------------------------------------------------------------------------------
