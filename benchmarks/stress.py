@@ -1,15 +1,19 @@
 """The stress matrix (issue 7): extreme Riemann problems, each run classified as
-completed-accurate, completed-inaccurate or stopped-with-diagnostic.
+completed-accurate, completed-inaccurate, stopped-with-diagnostic or silent (a NaN or ρ ≤ 0
+that nothing refused).
 
     python benchmarks/stress.py run [--quick] [--methods pecm rkpm] [--tag base]
-                                    [--option heat_density=mean ...]
+                                    [--check on off] [--option heat_density=mean ...]
     python benchmarks/stress.py report [--tags base ...]     # writes the tables and heat maps
     python benchmarks/stress.py overhead [--sizes 256 10000]  # cost of the runtime diagnostics
 
 ``run`` sweeps density ratio {1, 1e1, …, 1e8} × pressure ratio {1, 1e2, …, 1e10, ∞} ×
 velocity jump {0, ±1, ±5, ±20 km/s} × {ideal gas, stiffened metal | gas} for each method (the
 case design is in :mod:`pecm_jax.stress` and docs/stability.md) and writes one JSON file per
-method to ``results/stress/<tag>_<method>.json``. ``--quick`` runs a reduced matrix (density
+method and diagnostics setting to ``results/stress/<tag>_<method>.json`` (runtime diagnostics
+on, the default of a run) and ``results/stress/<tag>_<method>_nocheck.json`` (diagnostics off,
+``check=False``: what the scheme itself produces, so a NaN or ρ ≤ 0 is counted as silent
+instead of being refused). ``--quick`` runs a reduced matrix (density
 {1, 1e2, 1e5, 1e8} × pressure {1, 1e4, 1e10, ∞} × jump {0, +5, −20 km/s}). ``report`` reads
 those files and prints Markdown tables (counts per class, density ratio ≤ 1e5 and beyond, the
 worst cases) and draws ``docs/figures/stability_<tag>_<method>.png`` heat maps.
@@ -27,7 +31,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "results" / "stress"
 FIG = ROOT / "docs" / "figures"
-CLASSES = ("accurate", "inaccurate", "stopped", "silent")
+CLASSES = ("accurate", "inaccurate", "stopped", "silent")    # pecm_jax.stress.CLASSES
+SUFFIX = {"on": "", "off": "_nocheck"}                      # file name per diagnostics setting
 
 
 def _value(text):
@@ -51,11 +56,11 @@ def cmd_run(args):
     options = dict(kv.split("=", 1) for kv in args.option)
     options = {k: _value(v) for k, v in options.items()}
     OUT.mkdir(parents=True, exist_ok=True)
-    for method in args.methods:
+    for method, check in ((m, c) for m in args.methods for c in args.check):
         t0 = time.perf_counter()
         outs = S.run_cases(cases, method, n_per_district=args.n, options=options,
                            progress=True, max_reallocations=args.max_reallocations,
-                           step_factor=args.step_factor)
+                           step_factor=args.step_factor, check=check == "on")
         wall = time.perf_counter() - t0
         rows = [dict(material=o.case.material, density_ratio=o.case.density_ratio,
                      pressure_ratio=("inf" if math.isinf(o.case.pressure_ratio)
@@ -67,18 +72,18 @@ def cmd_run(args):
         meta = dict(tag=args.tag, method=method, options=options, n_per_district=args.n,
                     max_reallocations=args.max_reallocations, step_factor=args.step_factor,
                     quick=args.quick, bound=S.BOUND, wall=wall, jax=jax.__version__,
-                    cases=len(cases))
-        path = OUT / f"{args.tag}_{method}.json"
+                    cases=len(cases), check=check == "on")
+        path = OUT / f"{args.tag}_{method}{SUFFIX[check]}.json"
         path.write_text(json.dumps(dict(meta=meta, rows=rows), indent=1))
         c = S.summarise(outs)
         c5 = S.summarise(outs, max_density_ratio=1e5)
-        print(f"{method} [{args.tag}]: {c} | density ratio <= 1e5: {c5} | {wall:.0f} s -> {path}",
-              flush=True)
+        print(f"{method} [{args.tag}, diagnostics {check}]: {c} | density ratio <= 1e5: {c5} | "
+              f"{wall:.0f} s -> {path}", flush=True)
     return 0
 
 
-def _load(tag, method):
-    path = OUT / f"{tag}_{method}.json"
+def _load(tag, method, check="on"):
+    path = OUT / f"{tag}_{method}{SUFFIX[check]}.json"
     if not path.exists():
         return None
     d = json.loads(path.read_text())
@@ -139,6 +144,8 @@ def _heatmap(d, path):
                loc="lower center", ncol=4, fontsize=7)
     meta = d["meta"]
     opt = ", ".join(f"{k}={v}" for k, v in meta["options"].items()) or "default options"
+    if not meta.get("check", True):
+        opt += "; diagnostics off"
     fig.suptitle(f"stress matrix: {meta['method'].upper()} ({opt})", fontsize=9)
     fig.tight_layout(rect=(0, 0.05, 1, 0.95))
     fig.savefig(path, dpi=90)
@@ -154,16 +161,16 @@ def _label(r):
 def cmd_report(args):
     lines = []
     for tag in args.tags:
-        for method in ("pecm", "rkpm"):
-            d = _load(tag, method)
+        for method, check in ((m, c) for m in ("pecm", "rkpm") for c in ("on", "off")):
+            d = _load(tag, method, check)
             if d is None:
                 continue
             rows, meta = d["rows"], d["meta"]
             opt = ", ".join(f"{k}={v}" for k, v in meta["options"].items()) or "defaults"
-            lines.append(f"### {method.upper()}, `{tag}` ({opt}; {meta['cases']} cases, "
-                         f"{meta['wall']:.0f} s)\n")
+            lines.append(f"### {method.upper()}, `{tag}`, diagnostics {check} ({opt}; "
+                         f"{meta['cases']} cases, {meta['wall']:.0f} s)\n")
             lines.append("| subset | cases | accurate | inaccurate | stopped (diagnostic) | "
-                         "silent NaN / ρ ≤ 0 | completed |")
+                         "silent (NaN, ρ ≤ 0, e outside EOS) | completed |")
             lines.append("|---|---:|---:|---:|---:|---:|---:|")
             subsets = [("all", lambda r: True),
                        ("density ratio ≤ 1e5", lambda r: r["density_ratio"] <= 1e5)]
@@ -210,9 +217,9 @@ def cmd_report(args):
                     lines.append(f"| {_label(r)} | {st['name']} | {st.get('step')} | "
                                  f"{st.get('district', '–')} | {st.get('quantity')} |")
                 lines.append("")
-            fig = FIG / f"stability_{tag}_{method}.png"
+            fig = FIG / f"stability_{tag}_{method}{SUFFIX[check]}.png"
             _heatmap(d, fig)
-            lines.append(f"![{method} {tag}](figures/{fig.name})\n")
+            lines.append(f"![{method} {tag}{SUFFIX[check]}](figures/{fig.name})\n")
     text = "\n".join(lines)
     print(text)
     return 0
@@ -269,6 +276,9 @@ def main(argv=None):
     r.add_argument("--step-factor", type=int, default=20,
                    help="step limit: this many times the initial-step estimate (+100)")
     r.add_argument("--tag", default="base")
+    r.add_argument("--check", nargs="+", choices=("on", "off"), default=["on", "off"],
+                   help="runtime diagnostics on (refused steps are 'stopped'), off (a NaN or "
+                        "rho <= 0 is counted as 'silent'), or both (default)")
     r.add_argument("--option", action="append", default=[],
                    help="scheme Options override key=value (repeatable)")
     r.set_defaults(fn=cmd_run)

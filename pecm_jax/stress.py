@@ -23,9 +23,20 @@ Case design (documented in ``docs/stability.md``):
   every case resolves the same number of smoothing lengths of its fastest wave and no wave
   reaches the boundary ghosts.
 
-Classification of a run: ``stopped`` (the runtime diagnostic refused a step: status code ≠ 0, or
-the step limit), ``silent`` (completed but a field is non-finite or ρ ≤ 0: must never happen),
-``accurate`` (completed and the error ≤ ``bound``) or ``inaccurate``. The error is the largest
+Classification of a run, in this order:
+
+- ``silent``: a state the scheme produced has a non-finite x, v, ρ, e or h in a real cloud,
+  ρ ≤ 0, or a non-finite time (at the end of a chunk of steps or of the run), or the final
+  state is outside its EOS domain, and no diagnostic refused it (:func:`silent_state`);
+- ``stopped``: a step was refused (status code ≠ 0), or the step limit was reached;
+- ``accurate``: completed, and the error ≤ ``bound``; else ``inaccurate``.
+
+With the runtime diagnostics on (``check=True``) a step that would produce a silent state is
+refused, so a run ends silent only if a diagnostic misses it. With them off (``check=False``)
+only the neighbour-overflow refusal remains, the classes are what the scheme itself produces,
+and :func:`run_one` ends a run at the first chunk that ends non-finite or with ρ ≤ 0.
+
+The error is the largest
 over f ∈ {ρ, v, p} and both districts d of L1_{f,d} / (L_d · S_{f,d}): L1_{f,d} = Σ_i b_i
 |f_i − f_exact,i| over the real clouds of district d (:func:`pecm_jax.metrics.errors`; the
 exact solution's vacuum, v = e = NaN, is masked), L_d = Σ_i b_i, and S the largest exact |f| at
@@ -47,14 +58,15 @@ import warnings
 import jax
 import numpy as np
 
-from .integrate import OK, OVERFLOW, STATUS_NAMES, init_carry, stable_dt
+from .integrate import OK, OVERFLOW, STATUS_NAMES, init_carry
 from .materials import Material
 from .metrics import errors_against
 from .scene import District, Scene, build
 from .scheme import eos
 
 __all__ = ["Case", "DENSITY_RATIOS", "PRESSURE_RATIOS", "VELOCITY_JUMPS", "MATERIALS",
-           "METHODS", "BOUND", "matrix", "scene_of", "run_cases", "summarise"]
+           "METHODS", "BOUND", "CLASSES", "matrix", "scene_of", "run_one", "run_setup",
+           "run_cases", "summarise", "silent_state"]
 
 DENSITY_RATIOS = tuple(10.0 ** k for k in range(9))                 # 1 … 1e8
 PRESSURE_RATIOS = tuple(10.0 ** k for k in range(0, 11, 2)) + (math.inf,)   # 1 … 1e10, inf
@@ -62,6 +74,7 @@ VELOCITY_JUMPS = (0.0, 1e3, -1e3, 5e3, -5e3, 2e4, -2e4)             # m/s
 MATERIALS = ("ideal", "stiffened")
 METHODS = ("pecm", "rkpm")
 BOUND = 0.1     # accuracy bound on the largest normalised L1 error (see docs/stability.md)
+CLASSES = ("accurate", "inaccurate", "stopped", "silent")
 
 RHO_HEAVY = 2.0e4
 P_HIGH = 2.0e10
@@ -125,12 +138,7 @@ class Outcome:
     t_end: float
     wall: float = 0.0
     error_at_x: float = math.nan   # the same measure with the exact solution sampled at x_i
-
-
-def _estimate(setup) -> int:
-    _, c = eos(setup.clouds, setup.model.mats)
-    dt = float(stable_dt(setup.clouds, c, setup.params.tau))
-    return max(1, int(math.ceil(float(setup.model.t_end) / dt)))
+    check: bool = True             # the runtime diagnostics were on
 
 
 def own_material_positions(sol, t, x, district):
@@ -159,18 +167,33 @@ def error_scales(sol, t, x_lo, x_hi, n=4001) -> dict:
             "v": (amax(ex["v"], everywhere),) * 2, "p": (amax(ex["p"], everywhere),) * 2}
 
 
-def _evaluate(case, method, setup, clouds, t, steps, status_rep, bound):
-    t_end = float(setup.model.t_end)
-    done = status_rep["code"] == OK and t >= t_end
-    if not done:
-        return Outcome(case, method, "stopped", math.nan, {}, status_rep, steps, t, t_end)
-    mats = setup.model.mats
-    p, _ = eos(clouds, mats)
+def silent_state(clouds, t, mats=None) -> bool:
+    """Whether a state is one the diagnostics exist to refuse: a non-finite x, v, ρ, e or h in
+    a real cloud, ρ ≤ 0 there, or a non-finite time (a NaN time step); with ``mats`` (a
+    :class:`~pecm_jax.state.MaterialTable`) also a state outside its EOS domain (e < 0 in an
+    ideal gas)."""
     real = np.asarray(clouds.real)
     fin = all(np.all(np.isfinite(np.asarray(getattr(clouds, k))[real]))
               for k in ("x", "v", "rho", "e", "h"))
-    if not fin or not np.all(np.asarray(clouds.rho)[real] > 0):
-        return Outcome(case, method, "silent", math.nan, {}, status_rep, steps, t, t_end)
+    if not (fin and math.isfinite(t) and np.all(np.asarray(clouds.rho)[real] > 0)):
+        return True
+    return mats is not None and bool(np.any(np.asarray(
+        mats.inadmissible(clouds.rho, clouds.e, clouds.material))[real]))
+
+
+def _evaluate(case, method, setup, clouds, t, steps, status_rep, bound):
+    t_end = float(setup.model.t_end)
+    check = setup.model.check
+    if silent_state(clouds, t, setup.model.mats):
+        return Outcome(case, method, "silent", math.nan, {}, status_rep, steps, t, t_end,
+                       check=check)
+    done = status_rep["code"] == OK and t >= t_end
+    if not done:
+        return Outcome(case, method, "stopped", math.nan, {}, status_rep, steps, t, t_end,
+                       check=check)
+    mats = setup.model.mats
+    p, _ = eos(clouds, mats)
+    real = np.asarray(clouds.real)
     sol = setup.scene.exact()
     x, b, dist = np.asarray(clouds.x), np.asarray(clouds.b), np.asarray(clouds.district)
     fields = (np.asarray(clouds.rho), np.asarray(clouds.v), np.asarray(p), np.asarray(clouds.e))
@@ -186,14 +209,16 @@ def _evaluate(case, method, setup, clouds, t, steps, status_rep, bound):
     worst_x = max(v for d in per_x.values() for v in d.values())
     cls = "accurate" if worst <= bound else "inaccurate"
     return Outcome(case, method, cls, worst, per, status_rep, steps, t, t_end,
-                   error_at_x=worst_x)
+                   error_at_x=worst_x, check=check)
 
 
 def run_one(setup, max_steps: int, chunk_steps: int = 100, block: int = 25,
             max_reallocations: int = 4):
     """Advance ``setup`` to t_end like :func:`pecm_jax.run` (chunks, overflow reallocation,
     status), but through the shared jitted chunk, so that cases of one shape compile once.
-    Returns (clouds, t, steps, status report)."""
+    With the diagnostics off (``setup.model.check`` False) a chunk that ends in a
+    :func:`silent_state` ends the run there (nothing would refuse it; a NaN time never reaches
+    t_end). Returns (clouds, t, steps, status report)."""
     from .run import _CHUNK, initial_capacity, reallocate, status_report
     model, params = initial_capacity(setup.model, setup.clouds), setup.params
     n_blocks = max(1, chunk_steps // block)
@@ -203,17 +228,18 @@ def run_one(setup, max_steps: int, chunk_steps: int = 100, block: int = 25,
     while True:
         new, _ = _CHUNK(carry, model, params, n_blocks, block, False)
         code = int(new.status.code)
-        grown = reallocate(model, new.status) if code == OVERFLOW else None
+        silent = not model.check and silent_state(new.clouds, float(new.t))
+        grown = reallocate(model, new.status) if code == OVERFLOW and not silent else None
         if grown is not None and realloc < max_reallocations:
             realloc += 1
             model = grown
             continue
         carry = new
         t, steps = float(carry.t), int(carry.step)
-        if code != OK or t >= t_end or steps >= max_steps:
+        if silent or code != OK or t >= t_end or steps >= max_steps:
             break
     rep = status_report(carry.status, carry.clouds, model.opts.method)
-    if rep["code"] == OK and t < t_end:
+    if rep["code"] == OK and t < t_end and not silent:
         rep = {"code": -1, "name": f"step limit {max_steps} reached at t = {t:.6g} < t_end",
                "step": steps, "time": t, "cloud": -1, "quantity": "dt", "value": 0.0,
                "method": model.opts.method}
@@ -221,16 +247,31 @@ def run_one(setup, max_steps: int, chunk_steps: int = 100, block: int = 25,
     return carry.clouds, t, steps, rep
 
 
+def run_setup(case: Case, setup, *, step_factor: int = 20, bound: float = BOUND,
+              chunk_steps: int = 100, max_reallocations: int = 4) -> Outcome:
+    """Run the built ``setup`` of ``case`` (:func:`run_one`) and classify it (:class:`Outcome`).
+    A run that has not reached t_end after ``step_factor`` × its initial-step estimate is
+    stopped (step limit)."""
+    from .run import estimate_steps
+    cap = step_factor * estimate_steps(setup) + 100
+    tc = time.perf_counter()
+    clouds, t, steps, rep = run_one(setup, cap, chunk_steps=chunk_steps,
+                                    max_reallocations=max_reallocations)
+    wall = time.perf_counter() - tc
+    return dataclasses.replace(_evaluate(case, setup.model.opts.method, setup, clouds, t, steps,
+                                         rep, bound), wall=wall)
+
+
 def run_cases(cases, method: str, *, n_per_district: int = 100, step_factor: int = 20,
               k_half: int | None = None, options: dict | None = None, check: bool = True,
               bound: float = BOUND, progress: bool = True, reach: float = 0.5,
               chunk_steps: int = 100, max_reallocations: int = 4) -> list[Outcome]:
-    """Run ``cases`` with ``method`` one after another and classify each (:class:`Outcome`).
+    """Run ``cases`` with ``method`` one after another and classify each (:class:`Outcome`),
+    with the runtime diagnostics on (``check=True``) or off (what the scheme itself produces).
 
     All cases of a matrix have one padded shape, so they share one compiled chunk (a plain
     loop: batching them with ``jax.vmap`` measured slower per case on the CPU, see
-    docs/stability.md). A case that has not reached t_end after ``step_factor`` × its
-    initial-step estimate is stopped (step limit)."""
+    docs/stability.md)."""
     opts = tuple(sorted((options or {}).items()))
     out = []
     t0 = time.perf_counter()
@@ -239,13 +280,8 @@ def run_cases(cases, method: str, *, n_per_district: int = 100, step_factor: int
             warnings.simplefilter("ignore")
             s = build(scene_of(c, n_per_district, reach=reach, options=opts), method,
                       k_half=k_half, check=check)
-        cap = step_factor * _estimate(s) + 100
-        tc = time.perf_counter()
-        clouds, t, steps, rep = run_one(s, cap, chunk_steps=chunk_steps,
-                                        max_reallocations=max_reallocations)
-        wall = time.perf_counter() - tc
-        out.append(dataclasses.replace(_evaluate(c, method, s, clouds, t, steps, rep, bound),
-                                       wall=wall))
+        out.append(run_setup(c, s, step_factor=step_factor, bound=bound,
+                             chunk_steps=chunk_steps, max_reallocations=max_reallocations))
         if progress:
             el = time.perf_counter() - t0
             sys.stderr.write(f"\r{method}: {n + 1}/{len(cases)} cases, {el:.0f}s ")
@@ -258,8 +294,7 @@ def run_cases(cases, method: str, *, n_per_district: int = 100, step_factor: int
 def summarise(outcomes, max_density_ratio: float = math.inf) -> dict:
     """Counts per class (cases with density_ratio ≤ ``max_density_ratio``)."""
     sel = [o for o in outcomes if o.case.density_ratio <= max_density_ratio]
-    counts = {k: sum(o.cls == k for o in sel) for k in ("accurate", "inaccurate", "stopped",
-                                                         "silent")}
+    counts = {k: sum(o.cls == k for o in sel) for k in CLASSES}
     counts["total"] = len(sel)
     counts["completed"] = counts["accurate"] + counts["inaccurate"]
     return counts

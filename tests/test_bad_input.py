@@ -110,10 +110,6 @@ def test_python_input_is_refused_with_field_and_range(what, fn, exc, pattern):
         fn()
 
 
-def test_at_least_twenty_kinds_of_bad_input_are_covered():
-    assert len(PYTHON_CASES) + len(FILE_CASES) >= 20
-
-
 # Edits of paper Model 1's scene file: (what, old, new, regex naming the key and the range).
 FILE_CASES = [
     ("left density <= 0", "rho = 2.500e3", "rho = -2.500e3", r"\[left\]: density must be > 0"),

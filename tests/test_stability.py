@@ -1,5 +1,7 @@
 """Stability at the extremes: every runtime diagnostic provoked (and the state frozen from the
-refused step), and a reduced stress matrix in which no run ends in a silent NaN or ρ ≤ 0.
+refused step), and a reduced stress matrix run with the diagnostics off, where a NaN or ρ ≤ 0
+the scheme produces is counted as silent (none from PECM) and the same runs with them on are
+stopped and named.
 
 Determinism (two identical runs bit-identical) is asserted in
 ``test_core.py::test_jit_matches_unjitted_and_runs_are_bit_identical``; overflow reallocation
@@ -10,6 +12,7 @@ import dataclasses
 import math
 import warnings
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -129,8 +132,29 @@ REDUCED = [S.Case("ideal", 1.0, 1e2, 0.0), S.Case("stiffened", 1e8, 1e10, -2e4),
 
 @pytest.fixture(scope="module")
 def reduced():
-    return {m: S.run_cases(REDUCED, m, n_per_district=N_TEST, progress=False,
-                           max_reallocations=r) for m, r in (("pecm", 1), ("rkpm", 0))}
+    """PECM with the runtime diagnostics off (what the scheme itself produces); RKPM with them
+    off and on."""
+    return {(m, check): S.run_cases(REDUCED, m, n_per_district=N_TEST, progress=False,
+                                    max_reallocations=r, check=check)
+            for m, r, check in (("pecm", 1, False), ("rkpm", 0, False), ("rkpm", 0, True))}
+
+
+def test_the_matrix_is_the_documented_882_cases_and_holds_the_reduced_one():
+    """docs/stability.md: density ratio 1 … 1e8 (9) × pressure ratio 1 … 1e10 and ∞ (7) ×
+    velocity jump 0, ±1, ±5, ±20 km/s (7) × two material pairs; the reduced matrix is a part."""
+    cases = S.matrix()
+    assert len(cases) == 882 == len({c.label for c in cases})
+    assert sorted({c.density_ratio for c in cases}) == [10.0 ** k for k in range(9)]
+    assert sorted({c.pressure_ratio for c in cases}) == [10.0 ** k for k in range(0, 11, 2)] + [
+        math.inf]
+    assert sorted({c.dv for c in cases}) == [-2e4, -5e3, -1e3, 0.0, 1e3, 5e3, 2e4]
+    assert {c.material for c in cases} == {"ideal", "stiffened"}
+    assert set(REDUCED) <= set(cases)
+    for c in REDUCED:          # the scene of a case is that case
+        sc = S.scene_of(c, N_TEST)
+        assert sc.left.rho / sc.right.rho == pytest.approx(c.density_ratio, rel=1e-12)
+        assert sc.right.p == pytest.approx(sc.left.p / c.pressure_ratio, rel=1e-12)
+        assert sc.left.v - sc.right.v == pytest.approx(c.dv, abs=1e-9)
 
 
 def test_reduced_matrix_far_pairs_go_to_the_extra_list(reduced):
@@ -138,26 +162,68 @@ def test_reduced_matrix_far_pairs_go_to_the_extra_list(reduced):
     smoothing lengths grow with it. With the window alone (k_half 4 -> 8) it stopped on a
     neighbour overflow; the extra-pair list takes the far pairs and the run completes,
     accurately (the overflow path is tested in test_core)."""
-    o = reduced["pecm"][4]
+    o = reduced[("pecm", False)][4]
     assert o.cls == "accurate" and o.status["code"] == I.OK and o.t == o.t_end
 
 
-def test_reduced_matrix_has_no_silent_failure(reduced):
-    for method, outs in reduced.items():
-        for o in outs:
-            assert o.cls in ("accurate", "inaccurate", "stopped"), (method, o.case, o.cls)
-            if o.cls == "stopped":
-                assert o.status["code"] != 0 and o.status["name"], (method, o.case)
-            else:
-                assert o.t == o.t_end and math.isfinite(o.error)
+def test_pecm_produces_no_silent_state_with_the_diagnostics_off(reduced):
+    """Nothing refuses a step here, so a NaN or ρ ≤ 0 from PECM would be counted as silent."""
+    outs = reduced[("pecm", False)]
+    assert all(not o.check for o in outs)
+    assert S.summarise(outs)["silent"] == 0, [(o.case.label, o.cls) for o in outs]
+    for o in outs:
+        assert o.cls in ("accurate", "inaccurate"), (o.case.label, o.cls, o.status)
+        assert o.t == o.t_end and math.isfinite(o.error)
 
 
-def test_reduced_matrix_pecm_completes_and_is_accurate_where_expected(reduced):
-    pecm = reduced["pecm"]
-    assert all(o.cls != "stopped" for o in pecm[:3]), [o.status for o in pecm]
+def test_reduced_matrix_pecm_is_accurate_where_expected(reduced):
+    pecm = reduced[("pecm", False)]
     # a pressure jump in one gas (Sod-like) and a metal separating from a 1e8-lighter gas
     assert pecm[0].cls == "accurate" and pecm[1].cls == "accurate"
     assert pecm[0].error <= S.BOUND and pecm[1].error <= S.BOUND
+
+
+def test_rkpm_refusals_are_silent_states_with_the_diagnostics_off(reduced):
+    """The RKPM runs the diagnostics stop on ρ ≤ 0 or e < 0 go on without them, here into a
+    state that is counted as silent — unless the step that goes wrong also overflows the
+    neighbour capacity, a refusal that cannot be switched off (pairs are never dropped). (In the
+    full matrix some e < 0 refusals are transients the run recovers from: docs/stability.md.)
+    The runs the diagnostics do not stop are the same either way."""
+    on, off = reduced[("rkpm", True)], reduced[("rkpm", False)]
+    refused = [a.status["code"] in (I.NONFINITE, I.RHO_NONPOS, I.E_NEG) for a in on]
+    assert sum(refused) >= 2, [a.status for a in on]
+    for a, b, r in zip(on, off, refused):
+        assert a.check and not b.check and a.cls != "silent"
+        if r:
+            assert a.cls == "stopped"
+            assert b.cls == "silent" or (b.cls == "stopped" and b.status["code"] == I.OVERFLOW
+                                         and b.steps == a.steps), (a.case.label, b.status)
+        else:
+            assert (b.cls, b.steps, b.status["code"]) == (a.cls, a.steps, a.status["code"])
+    silent = [b.case.label for b in off if b.cls == "silent"]
+    assert silent == ["stiffened/rho1e+05/p1e+04/dv+1km/s"]      # e < 0 at step 1 with them
+    assert S.summarise(off)["silent"] == 1 and S.summarise(on)["silent"] == 0
+
+
+@pytest.mark.parametrize("check", [False, True])
+def test_a_nan_scheme_parameter_is_silent_without_diagnostics_and_stopped_with_them(check):
+    """α = NaN (past Params.make, which refuses it) makes Π NaN in the first compressing pair:
+    without the diagnostics the run is classified silent and counted; with them it is stopped
+    at step 0 on a non-finite value."""
+    case = S.Case("ideal", 1.0, 1.0, 1e3)         # an impact: compression from step 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = pj.build(S.scene_of(case, N_TEST), "pecm", check=check)
+    s = dataclasses.replace(s, params=dataclasses.replace(s.params, alpha=jnp.asarray(math.nan)))
+    o = S.run_setup(case, s)
+    counts = S.summarise([o])
+    if check:
+        assert o.cls == "stopped" and counts["stopped"] == 1 and counts["silent"] == 0
+        assert o.status["code"] == I.NONFINITE and o.status["step"] == 0
+        assert o.status["name"] == I.STATUS_NAMES[I.NONFINITE]
+    else:
+        assert o.cls == "silent" and counts["silent"] == 1 and counts["completed"] == 0
+        assert o.status["code"] == I.OK and o.steps > 0        # nothing refused it
 
 
 def test_error_scales_are_the_exact_extremes():
