@@ -20,13 +20,9 @@ def _dev(snap, ref, real):
 
 @pytest.fixture(scope="module")
 def model2_runs(paper_scenes):
-    out = {}
-    for method in ("pecm", "rkpm"):
-        # RKPM's smoothing lengths grow at the jump (its density error): start it with a wide
-        # window rather than let the driver reallocate (and recompile) several times.
-        s = pj.build(paper_scenes["model2"], method, k_half=4 if method == "pecm" else 48)
-        out[method] = (s, pj.run(s, snapshot_every=1, on_error="return"))
-    return out
+    # (RKPM's error waves on Model 2 are pinned in tests/test_paper_pinned.py: ρ left 89 %.)
+    s = pj.build(paper_scenes["model2"], "pecm", k_half=4)
+    return {"pecm": (s, pj.run(s, snapshot_every=1, on_error="return"))}
 
 
 def test_model2_pecm_exact_to_round_off(model2_runs):
@@ -49,25 +45,34 @@ def test_model2_pecm_exact_to_round_off(model2_runs):
     assert np.max(np.abs(p[:, real] / 2e10 - 1)) <= 1e-12
 
 
-def test_model2_rkpm_shows_error_waves(model2_runs):
-    s, r = model2_runs["rkpm"]
-    sn = r.snapshots
-    real = np.asarray(s.clouds.real)
-    # RKPM's kernel acts on density across the jump: errors of order one (paper Fig. 2).
-    assert _dev(sn["rho"], np.asarray(s.clouds.rho), real) > 1e-2
-
-
 @pytest.mark.parametrize("name", ["model1", "model3", "model4", "model5"])
 @pytest.mark.parametrize("dx", [1e-3, 5e-4])
-def test_pecm_paper_models_stay_physical(paper_scenes, name, dx):
-    s = pj.build(paper_scenes[name], "pecm", dx=dx)
-    r = pj.run(s)  # raises SimulationError on NaN, rho <= 0 or e < 0 in an ideal gas
+def test_pecm_paper_models_put_the_contact_and_star_state_where_the_exact_solution_does(
+        paper_scenes, name, dx):
+    """PECM on the paper's models at ΔX = 1 and 0.5 mm (``run`` raises on NaN, ρ ≤ 0 or e < 0):
+    the contact, midway between the two interface clouds, is within 0.6 ΔX of the exact one
+    (measured ≤ 0.55 ΔX, Model 3); the median pressure of the clouds within 3 ΔX of it is within
+    15 % of p* (measured ≤ 11 %: Model 4's wall dip at 1 mm); on Model 5 the vacuum gap is wider
+    than the exact one by less than 5 ΔX (measured 4.8 ΔX at 1 mm, 3.5 ΔX at 0.5 mm)."""
+    sc = paper_scenes[name]
+    sol = sc.exact()
+    r = pj.run(pj.build(sc, "pecm", dx=dx))
     f = r.fields()
-    assert r.t == s.scene.t_end
-    for k in ("rho", "v", "e", "x", "h"):
-        assert np.all(np.isfinite(f[k])), k
-    assert np.all(f["rho"] > 0)
-    assert np.all(f["e"] >= 0)
+    assert r.t == sc.t_end
+    d = f["district"]
+    il = np.flatnonzero(d == 0)[np.argmax(f["x"][d == 0])]
+    ir = np.flatnonzero(d == 1)[np.argmin(f["x"][d == 1])]
+    x_c = 0.5 * (f["x"][il] + f["x"][ir])
+    if sol.vacuum:
+        w = sol.waves[1]
+        x_exact = sc.interface + 0.5 * (w.speed + w.tail_speed) * r.t
+        gap, gap_exact = f["x"][ir] - f["x"][il], (w.tail_speed - w.speed) * r.t
+        assert gap_exact < gap < gap_exact + 5 * dx, (gap / dx, gap_exact / dx)
+    else:
+        x_exact = sc.interface + sol.u_star * r.t
+        near = np.abs(f["x"] - x_exact) < 3 * dx
+        assert np.median(f["p"][near]) == pytest.approx(sol.p_star, rel=0.15)
+    assert abs(x_c - x_exact) <= 0.6 * dx, (x_c - x_exact) / dx
 
 
 def test_thermodynamic_consistency():

@@ -282,9 +282,13 @@ def test_new_scenes_run_pecm(name):
 
 
 def test_new_scene_runs_rkpm():
-    res = pj.run(pj.build(load_scene("copper_impact"), "rkpm", dx=4e-3), progress=False,
-                 on_error="return")
-    assert res.ok
+    sc = load_scene("copper_impact")
+    res = pj.run(pj.build(sc, "rkpm", dx=4e-3), progress=False, on_error="return")
+    assert res.ok and res.t == pytest.approx(sc.t_end)
+    f, sol = res.fields(), sc.exact()
+    # the plateau pressure at the contact within 10 % of p*, as for PECM (measured 3.2 %)
+    near = np.abs(f["x"] - sol.u_star * res.t) < 6e-3
+    assert np.median(f["p"][near]) == pytest.approx(sol.p_star, rel=0.10)
 
 
 def test_a_fourth_eos_is_one_class():
@@ -295,4 +299,8 @@ def test_a_fourth_eos_is_one_class():
     sol = sc.exact()
     assert [w.kind for w in sol.waves] == ["shock", "contact", "shock"]
     res = pj.run(pj.build(sc, "pecm"), progress=False, on_error="return")
-    assert res.ok
+    assert res.ok and res.t == pytest.approx(sc.t_end)
+    f = res.fields()
+    # water pushes copper: the plateau pressure at the contact within 10 % of p* (3.4 %)
+    near = np.abs(f["x"] - sc.interface - sol.u_star * res.t) < 6e-3
+    assert np.median(f["p"][near]) == pytest.approx(sol.p_star, rel=0.10)
