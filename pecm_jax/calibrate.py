@@ -54,7 +54,7 @@ import numpy as np
 from .integrate import Model, simulate
 from .metrics import FIELDS, errors_against
 from .run import _Bar as _RunBar
-from .scheme import TABLE_III, Params, eos
+from .scheme import Params, eos
 
 __all__ = ["DEFAULT_NAMES", "OPTIONAL_NAMES", "TrainScene", "Prepared", "CalibrationResult",
            "prepare", "final_state_loss", "make_loss", "compile_value_and_grad", "log_params",
@@ -287,13 +287,10 @@ def save_params(path, result: CalibrationResult) -> Path:
 
 
 def load_params(path) -> dict:
-    """The parameter table of a file written by :func:`save_params` (or a flat dict)."""
-    d = json.loads(Path(path).read_text())
-    d = d.get("params", d)
-    unknown = set(d) - set(TABLE_III)
-    if unknown:
-        raise ValueError(f"{path}: unknown scheme parameter(s) {sorted(unknown)}")
-    return {k: float(v) for k, v in d.items()}
+    """The parameter table of a file written by :func:`save_params` (or a flat table), checked
+    key by key (:func:`pecm_jax.io.read_json_table`)."""
+    from .io import read_json_table
+    return read_json_table(Path(path), "params") or {}
 
 
 class _Bar(_RunBar):
@@ -500,14 +497,13 @@ def evaluate(scenes, params: dict | None = None, *, smooth: float = 1e-4,
 # command line
 
 def _cmd_calibrate(args) -> int:
-    from .cli import _load_params
+    from .io import read_json_table
     names = tuple(n.strip() for n in args.names.split(",") if n.strip())
     try:
-        init = _load_params(args.params) or {}
-        from .cli import _load_options
+        init = read_json_table(args.params, "params", "--params") or {}
         res = calibrate(args.scene, steps=args.steps, lr=args.lr, names=names, init=init,
                         patience=args.patience, progress=not args.quiet,
-                        options=_load_options(args.options))
+                        options=read_json_table(args.options, "options", "--options"))
     except ValueError as err:
         print(f"pecm-jax calibrate: error: {err}", file=sys.stderr)
         return 2

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 __all__ = ["main"]
@@ -17,37 +16,14 @@ def _cmd_scenes(args):
     return 0
 
 
-def _load_params(path):
-    if not path:
-        return None
-    with open(path) as f:
-        d = json.load(f)
-    return d.get("params", d)
-
-
-def _load_options(text):
-    """Scheme options from inline JSON (``'{"kernel_h": "h_ij"}'``) or a JSON file."""
-    if not text:
-        return None
-    from pathlib import Path
-    from .scene import SceneError
-    src = Path(text).read_text() if Path(text).is_file() else text
-    try:
-        d = json.loads(src)
-    except json.JSONDecodeError as err:
-        raise SceneError(f"--options: not a JSON object or a JSON file: {text!r} ({err})") from None
-    if not isinstance(d, dict):
-        raise SceneError(f"--options: expected a JSON object of scheme options, got {d!r}")
-    return d.get("options", d)
-
-
 def _cmd_run(args):
-    from .io import save_result
+    from .io import read_json_table, save_result
     from .run import describe, run
     from .scene import build, load_scene
     sc = load_scene(args.scene)
     setup = build(sc, args.method, dx=args.dx, t_end=args.t_end, precision=args.precision,
-                  params=_load_params(args.params), options=_load_options(args.options),
+                  params=read_json_table(args.params, "params", "--params"),
+                  options=read_json_table(args.options, "options", "--options"),
                   check=not args.no_check)
     print(f"{sc.name}: {args.method.upper()}, {setup.n_left}+{setup.n_right} clouds "
           f"(+{setup.n_ghost} ghosts per side) on [{setup.extent[0]:.4g}, {setup.extent[1]:.4g}] m, "
@@ -83,6 +59,7 @@ def _cmd_exact(args):
 
 
 def _cmd_paper(args):
+    from .io import read_json_table
     from .paper import CASES, reproduce
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
     models = tuple(m.strip() for m in args.models.split(",") if m.strip()) if args.models else None
@@ -98,7 +75,8 @@ def _cmd_paper(args):
             return 2
     kw = {} if models is None else {"models": models}
     rep = reproduce(dx=args.dx, out_dir=args.out_dir, methods=methods, animate=args.animate,
-                    params=_load_params(args.params), options=_load_options(args.options),
+                    params=read_json_table(args.params, "params", "--params"),
+                    options=read_json_table(args.options, "options", "--options"),
                     progress=not args.quiet, **kw)
     print((rep.out_dir / "errors.md").read_text())
     print((rep.out_dir / "summary.md").read_text())
@@ -121,7 +99,8 @@ def make_parser():
     r.add_argument("--dx", type=float, default=None, help="initial spacing [m] (left district)")
     r.add_argument("--t-end", type=float, default=None, help="end time [s]")
     r.add_argument("--precision", choices=("f64", "f32"), default="f64")
-    r.add_argument("--params", default=None, help="JSON file of scheme parameters")
+    r.add_argument("--params", default=None, help="scheme parameters, a JSON file (e.g. from "
+                   "calibrate --out) or inline JSON (e.g. '{\"alpha\": 2}')")
     r.add_argument("--options", default=None, help="scheme options, inline JSON or a JSON file "
                    "(e.g. '{\"kernel_h\": \"h_ij\"}'; see pecm_jax.Options)")
     r.add_argument("--snapshot-every", type=int, default=None, help="save the state every k steps")
@@ -140,8 +119,8 @@ def make_parser():
                          "Sod and Noh are scaled by dx/1 mm, sod720 stays at 1/720")
     pp.add_argument("--out-dir", default="results", help="output directory (default results/)")
     pp.add_argument("--animate", action="store_true", help="also write a gif per model")
-    pp.add_argument("--params", default=None, help="JSON file of scheme parameters (overrides "
-                    "Table III)")
+    pp.add_argument("--params", default=None, help="scheme parameters overriding Table III, a "
+                    "JSON file or inline JSON")
     pp.add_argument("--options", default=None, help="scheme options overriding the scenes', "
                     "inline JSON or a JSON file (e.g. '{\"kernel_h\": \"h_ij\"}')")
     pp.add_argument("--methods", default="pecm,rkpm", help="comma-separated (default pecm,rkpm)")

@@ -768,12 +768,11 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
     bad = [m for m in methods if m not in ("pecm", "rkpm")]
     if bad:
         raise ValueError(f"unknown method(s) {bad}; choose from pecm, rkpm")
-    if options:  # refuse bad options before any run (a run's own failure never stops the command)
-        from .scheme import Options
-        try:
-            Options(**options)
-        except TypeError as err:
-            raise ValueError(f"unknown scheme option in {options}: {err}") from None
+    # refuse bad parameters and options before any run (a run's own failure never stops the
+    # command, so they would otherwise show only as a failure of every run)
+    from .io import _checked_options, _checked_params
+    params = _checked_params(params, "params") if params else params
+    options = _checked_options(options, "options") if options else options
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = {"figures": [], "animations": [], "tables": []}

@@ -424,9 +424,9 @@ def _cmd_order(args):
     dxs = sorted(args.dx, reverse=True)
     out_dir = Path(args.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    from .cli import _load_options
-    kw = {"precision": args.precision, "params": _json_arg(args.params, "--params"),
-          "options": _load_options(args.options)}
+    from .io import read_json_table
+    kw = {"precision": args.precision, "params": read_json_table(args.params, "params", "--params"),
+          "options": read_json_table(args.options, "options", "--options")}
     from .scene import load_scene
     from .smooth import get_smooth, is_smooth
     scene = get_smooth(args.scene) if is_smooth(args.scene) else load_scene(args.scene)
@@ -474,21 +474,6 @@ def _cmd_order(args):
     if lead:
         print(f"wrote {js} and {fig_path}")
     return 0
-
-
-def _json_arg(text, flag):
-    """A JSON object given inline or as a file path (None if not given)."""
-    if not text:
-        return None
-    p = Path(text)
-    src = p.read_text() if p.is_file() else text
-    try:
-        d = json.loads(src)
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{flag}: not a JSON object or a JSON file: {text!r} ({err})") from None
-    if not isinstance(d, dict):
-        raise ValueError(f"{flag}: expected a JSON object, got {d!r}")
-    return d.get("params", d)
 
 
 def add_cli(sub):

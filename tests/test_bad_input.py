@@ -6,6 +6,8 @@ outside the domain, too few clouds) and ``test_eos_inconsistent_state_is_rejecte
 not repeated here."""
 
 import math
+import re
+from pathlib import Path
 
 import pytest
 
@@ -149,3 +151,88 @@ def test_missing_scene_file_names_the_path(tmp_path):
     with pytest.raises(SceneError, match="does not exist") as info:
         pj.load_scene(path)
     assert str(path) in str(info.value)
+
+
+# --params / --options: valid JSON that is not a parameter or option table. (flag, JSON, regex
+# of the message after "pecm-jax: error: "; the file's path is checked separately)
+JSON_CASES = [
+    ("--params", {"alpah": 2.0}, r"--params: .*unknown scheme parameter 'alpah'; known: tau, alpha"),
+    ("--params", {"alpha": "big"}, r"scheme parameter 'alpha' must be a number, got 'big'"),
+    ("--params", {"alpha": True}, r"scheme parameter 'alpha' must be a number, got True"),
+    ("--params", {"alpha": [1.0]}, r"scheme parameter 'alpha' must be a number"),
+    ("--params", {"alpha": -1.0}, r"scheme parameter alpha must be >= 0"),
+    ("--params", {"tau": 2.0}, r"tau must be in \(0, 1\]"),
+    ("--params", {"params": {"alpha": 2.0}, "note": "B3"},
+     r"unknown key\(s\) \['note'\]; a parameter file has params, options, calibration"),
+    ("--params", {"params": [2.0]}, r"'params' must be a JSON object, got \[2.0\]"),
+    ("--params", {"params": {"beta": None}}, r"table 'params': scheme parameter 'beta' must be a number"),
+    ("--params", [1, 2], r"expected a JSON object of scheme params, got \[1, 2\]"),
+    ("--options", {"smoothing": "h_ij"},
+     r"--options: .*unknown scheme option 'smoothing'; known: gradient, heat_density"),
+    ("--options", {"method": "rkpm"}, r"unknown scheme option 'method'"),
+    ("--options", {"kernel_h": 3}, r"option 'kernel_h' must be a string, got 3"),
+    ("--options", {"heat_gate_tol": "small"}, r"option 'heat_gate_tol' must be a number"),
+    ("--options", {"kernel_h": "h_max"}, r"option kernel_h must be one of \('h_i', 'h_ij'\)"),
+    ("--options", {"options": {"kernel": "quintic"}}, r"table 'options': .*kernel"),
+    ("--options", "h_ij", r"expected a JSON object of scheme options, got 'h_ij'"),
+]
+
+
+@pytest.mark.parametrize("flag,obj,pattern", JSON_CASES, ids=[f"{c[0]} {c[1]}" for c in JSON_CASES])
+@pytest.mark.parametrize("given", ["file", "inline"])
+def test_cli_json_tables_name_the_key(tmp_path, capsys, flag, obj, pattern, given):
+    """`run --params/--options` refuse a table with an unknown key, a value of the wrong type or
+    out of range with exit code 2, before anything is built, naming the flag, the file (or
+    inline JSON) and the key."""
+    import json
+    from pecm_jax.cli import main
+    text = json.dumps(obj)
+    if given == "file":
+        path = tmp_path / "table.json"
+        path.write_text(text)
+        text = str(path)
+    assert main(["run", "model2", flag, text, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert re.search(pattern, err), err
+    assert (str(path) if given == "file" else "inline JSON") in err
+
+
+@pytest.mark.parametrize("cmd", [["paper", "--models", "model2"], ["order", "model2"],
+                                 ["calibrate", "model2", "--quiet"]])
+def test_every_command_reads_its_json_tables_with_the_same_checks(tmp_path, capsys, cmd):
+    from pecm_jax.cli import main
+    out = ["--out-dir", str(tmp_path)] if cmd[0] in ("paper", "order") else []
+    assert main(cmd + out + ["--params", '{"kappa": 1.0}']) == 2
+    assert "--params: inline JSON: unknown scheme parameter 'kappa'" in capsys.readouterr().err
+    assert main(cmd + out + ["--options", '{"heat_pairs": 1}']) == 2
+    assert "--options: inline JSON: option 'heat_pairs' must be a string" in \
+        capsys.readouterr().err
+    assert main(cmd + out + ["--params", str(tmp_path / "absent.json")]) == 2
+    assert f"no such file: {tmp_path / 'absent.json'}" in capsys.readouterr().err
+
+
+def test_a_calibrate_output_is_read_back_by_params_and_options(tmp_path):
+    """The document save_params writes (params, options, calibration) passes both loaders."""
+    from pecm_jax.io import read_json_table
+    b3 = Path(__file__).resolve().parents[1] / "docs" / "params_B3.json"
+    assert read_json_table(str(b3), "options")["kernel_h"] == "h_ij"
+    prm = read_json_table(b3, "params")
+    assert set(prm) == {"alpha", "beta", "delta", "eps", "eta", "g1", "g2", "theta"}
+    doc = tmp_path / "p.json"
+    doc.write_text('{"params": {"alpha": 2}, "calibration": {}}')
+    assert read_json_table(str(doc), "params") == {"alpha": 2.0}
+    assert read_json_table(str(doc), "options") is None      # no options table: the scene's
+
+
+def test_paper_with_an_unknown_case_lists_the_known_ones(tmp_path, capsys):
+    from pecm_jax import paper
+    from pecm_jax.cli import main
+    assert main(["paper", "--models", "model1,model9", "--out-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "unknown model 'model9'" in err and ", ".join(paper.CASES) in err
+    with pytest.raises(ValueError, match=r"unknown case\(s\) \['model9'\]; known: \['model1'"):
+        paper.reproduce(out_dir=tmp_path, models=("model9",), progress=False)
+    with pytest.raises(ValueError, match="unknown scheme parameter 'kappa'"):
+        paper.reproduce(out_dir=tmp_path, models=("model1",), params={"kappa": 1.0},
+                        progress=False)
+    assert not list(tmp_path.iterdir())          # refused before anything was written

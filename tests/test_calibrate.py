@@ -14,7 +14,8 @@ import pytest
 
 import pecm_jax as pj
 from pecm_jax import calibrate as C
-from pecm_jax.cli import _load_params, main
+from pecm_jax.cli import main
+from pecm_jax.io import read_json_table
 from conftest import run_notebook
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -107,7 +108,7 @@ def test_calibrate_cli_lowers_the_loss_and_writes_a_params_file(tmp_path, capsys
     assert len(cal["history"]) >= 2 and all(h["loss"] > 0 for h in cal["history"])
     assert set(d["params"]) == set(C.DEFAULT_NAMES) and all(v > 0 for v in d["params"].values())
     # the round trip: run --params reads what calibrate wrote, and the run uses those values
-    prm = _load_params(str(out))
+    prm = read_json_table(str(out), "params", "--params")
     assert prm == d["params"] == C.load_params(out)
     s = pj.build(pj.load_scene("model1"), "pecm", dx=6e-3, params=prm)
     for k, v in prm.items():
