@@ -176,7 +176,7 @@ def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_ove
 def step(carry: Carry, model: Model, params: Params) -> Carry:
     """One predictor–corrector step (eqs. 4–5); frozen when done or after a refused step."""
     cl = carry.clouds
-    opts, kh = model.opts, model.k_half
+    opts = model.opts
     done = (carry.t >= model.t_end) | (carry.status.code != OK)
     _, c = eos(cl, model.mats)
     dt_cfl = stable_dt(cl, c, params.tau)

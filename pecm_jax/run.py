@@ -20,12 +20,10 @@ import sys
 import time
 from typing import Any
 
-import equinox as eqx
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from .integrate import (OK, OVERFLOW, QUANTITY_NAMES, STATUS_NAMES, Carry, advance, init_carry,
+from .integrate import (OK, OVERFLOW, QUANTITY_NAMES, STATUS_NAMES, advance, init_carry,
                         stable_dt)
 from .kernels import get_kernel
 from .neighbours import MAX_EXTRA, allocate

@@ -55,7 +55,6 @@ import sys
 import time
 import warnings
 
-import jax
 import numpy as np
 
 from .integrate import OK, OVERFLOW, STATUS_NAMES, init_carry

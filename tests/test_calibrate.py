@@ -4,7 +4,6 @@ loop, the CLI and its parameter file, and the notebook (reduced size)."""
 import dataclasses
 import json
 import math
-import os
 from pathlib import Path
 
 import jax

@@ -240,7 +240,7 @@ def test_runtime_diagnostic_names_step_cloud_and_quantity():
 
 
 def test_no_tension_floor_and_model5_with_it(paper_scenes):
-    from pecm_jax.materials import Material, pressure
+    from pecm_jax.materials import pressure
     p = pressure(jnp.asarray([900.0, 2500.0]), jnp.asarray([0.0, 0.0]), 3.6e6, 1.8e3, 3.0,
                  jnp.asarray([True, True]))
     assert float(p[0]) == 0.0 and float(p[1]) > 0.0     # raw EOS: −3.24e9 Pa and +2.52e9 Pa

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -11,7 +10,7 @@ import numpy as np
 import pytest
 
 import pecm_jax as pj
-from pecm_jax.materials import (EOS, JWL, EOSParameterError, Material, MieGruneisen,
+from pecm_jax.materials import (JWL, EOSParameterError, Material, MieGruneisen,
                                 StiffenedGas, Tait, pressure, sound_speed)
 from pecm_jax.scene import SCENE_DIR, SceneError, load_scene
 from pecm_jax.state import MaterialTable

@@ -6,7 +6,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import pecm_jax as pj
 from pecm_jax.neighbours import Capacity, find_pairs, pair_list
 
 

@@ -9,7 +9,6 @@ Prints one JSON line per run (normalised L1 errors in %, over both districts).
 import sys, time, json, dataclasses
 import numpy as np
 import pecm_jax as pj
-from pecm_jax.paper import _errors
 from pecm_jax.metrics import errors_against
 out = {}
 def err_of(res, sol):
