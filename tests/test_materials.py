@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -11,7 +10,7 @@ import numpy as np
 import pytest
 
 import pecm_jax as pj
-from pecm_jax.materials import (EOS, JWL, EOSParameterError, Material, MieGruneisen,
+from pecm_jax.materials import (JWL, EOSParameterError, Material, MieGruneisen,
                                 StiffenedGas, Tait, pressure, sound_speed)
 from pecm_jax.scene import SCENE_DIR, SceneError, load_scene
 from pecm_jax.state import MaterialTable
@@ -282,9 +281,13 @@ def test_new_scenes_run_pecm(name):
 
 
 def test_new_scene_runs_rkpm():
-    res = pj.run(pj.build(load_scene("copper_impact"), "rkpm", dx=4e-3), progress=False,
-                 on_error="return")
-    assert res.ok
+    sc = load_scene("copper_impact")
+    res = pj.run(pj.build(sc, "rkpm", dx=4e-3), progress=False, on_error="return")
+    assert res.ok and res.t == pytest.approx(sc.t_end)
+    f, sol = res.fields(), sc.exact()
+    # the plateau pressure at the contact within 10 % of p*, as for PECM (measured 3.2 %)
+    near = np.abs(f["x"] - sol.u_star * res.t) < 6e-3
+    assert np.median(f["p"][near]) == pytest.approx(sol.p_star, rel=0.10)
 
 
 def test_a_fourth_eos_is_one_class():
@@ -295,4 +298,8 @@ def test_a_fourth_eos_is_one_class():
     sol = sc.exact()
     assert [w.kind for w in sol.waves] == ["shock", "contact", "shock"]
     res = pj.run(pj.build(sc, "pecm"), progress=False, on_error="return")
-    assert res.ok
+    assert res.ok and res.t == pytest.approx(sc.t_end)
+    f = res.fields()
+    # water pushes copper: the plateau pressure at the contact within 10 % of p* (3.4 %)
+    near = np.abs(f["x"] - sc.interface - sol.u_star * res.t) < 6e-3
+    assert np.median(f["p"][near]) == pytest.approx(sol.p_star, rel=0.10)
