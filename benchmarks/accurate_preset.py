@@ -3,6 +3,7 @@ conservation, Model 2, and what each ingredient buys. Prints Markdown tables and
 numbers to ``docs/data/accurate_preset.json``.
 
     python benchmarks/accurate_preset.py [--out docs/data/accurate_preset.json] [--no-ablation]
+        [--calibrated docs/params_accurate.json]
 
 - Sod720 (PySPH's Sod tube, 720 clouds at ΔX = 1/720, t = 0.15) and PySPH's blast wave
   (400 clouds, t = 0.0075): L1_vol(ρ) = Σ_i b_i |ρ_i − ρ_exact(x_i)| over the real clouds, as
@@ -11,6 +12,9 @@ numbers to ``docs/data/accurate_preset.json``.
 - Noh at its 5 mm spacing: normalised L1 of ρ and e, the plateau density; and the relative
   change of Σ m (e + v²/2) in an isolated Noh (``boundary = 'free'``, no ghost clouds).
 - Model 2 at 1 mm: max relative deviation of ρ, v, p from the initial state.
+- With ``--calibrated FILE`` (written by ``pecm-jax calibrate ... --preset accurate --out
+  FILE``): the held-back problems (Sod720, the blast wave, Noh, Models 3–5 at 1 mm) with the
+  uncalibrated and the calibrated parameters.
 - Ablation: the preset with one ingredient switched back (reconstruction off, frozen gradient,
   n_c = 0, gather kernel h_i) on Sod720 and Noh.
 PySPH's own figures come from ``../shared/peers/pysph/sod.sh`` (``benchmarks/vs_pysph.py`` runs
@@ -40,11 +44,11 @@ ABLATION = {
 }
 
 
-def setup(scene, dx=None, preset="accurate", change=None, boundary=None):
+def setup(scene, dx=None, preset="accurate", change=None, boundary=None, params=None):
     sc = pj.load_scene(scene)
     if boundary:
         sc = dataclasses.replace(sc, boundary=boundary)
-    s = pj.build(sc, "pecm", dx=dx, preset=preset)
+    s = pj.build(sc, "pecm", dx=dx, preset=preset, params=params)
     if change:
         opts = {**dict(s.scene.options), **{k: v for k, v in change.items() if k != "n_c"}}
         sc2 = dataclasses.replace(s.scene, preset="paper", options=tuple(sorted(opts.items())),
@@ -53,8 +57,8 @@ def setup(scene, dx=None, preset="accurate", change=None, boundary=None):
     return sc, s
 
 
-def measure(scene, dx=None, preset="accurate", change=None):
-    sc, s = setup(scene, dx, preset, change)
+def measure(scene, dx=None, preset="accurate", change=None, params=None):
+    sc, s = setup(scene, dx, preset, change, params=params)
     r = pj.run(s, progress=False, on_error="return")
     f = r.fields()
     real = f["active"] & ~f["ghost"]
@@ -102,6 +106,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="docs/data/accurate_preset.json")
     ap.add_argument("--no-ablation", action="store_true")
+    ap.add_argument("--calibrated", default=None, help="a params file of the accurate preset")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     t0 = time.perf_counter()
@@ -126,6 +131,20 @@ def main(argv=None):
         print(f"| {k} | {m['steps']} | {m['energy_rel_change']:.2e} | {m['momentum_change']:.2e} |")
     print(f"\nModel 2 (1 mm): max relative deviation ρ {res['model2']['max_rel_rho']:.1e}, "
           f"v {res['model2']['max_rel_v']:.1e}, p {res['model2']['max_rel_p']:.1e}")
+    if args.calibrated:
+        cal = json.loads(Path(args.calibrated).read_text())["params"]
+        res["calibrated"] = {"params": cal, "held_back": {}}
+        print(f"\n| held back | uncalibrated L1_vol(ρ) | calibrated {cal} | max field L1, uncal. "
+              "| max field L1, cal. |")
+        print("|---|---:|---:|---:|---:|")
+        for label, scene, dx in (("Sod720", "sod", 1 / 720), ("blast wave", "blastwave", None),
+                                 ("Noh", "noh", None), ("Model 3", "model3", None),
+                                 ("Model 4", "model4", None), ("Model 5", "model5", None)):
+            a, b = measure(scene, dx), measure(scene, dx, params=cal)
+            res["calibrated"]["held_back"][label] = {"uncalibrated": a, "calibrated": b}
+            worst = lambda m: max(m[f"l1_norm_{q}"] for q in ("rho", "v", "p", "e"))
+            print(f"| {label} | {a['l1_vol_rho']:.4g} | {b['l1_vol_rho']:.4g} | "
+                  f"{100 * worst(a):.2f} % | {100 * worst(b):.2f} % |", flush=True)
     if not args.no_ablation:
         print("\n| variant | Sod720 L1_vol(ρ) | Noh L1 ρ | Noh plateau ρ |")
         print("|---|---:|---:|---:|")

@@ -76,6 +76,7 @@ class TrainScene:
     t_end: float | None = None
     method: str = "pecm"
     options: tuple = ()      # scheme Options overrides, as sorted (key, value) pairs
+    preset: str | None = None  # a scheme preset (pecm_jax.presets); None: the scene's
 
 
 
@@ -149,7 +150,7 @@ def prepare(spec: TrainScene | str, params: dict | None = None, *, block: int = 
     spec = parse_scene(spec)
     sc, dx, label = resolve(spec)
     setup = build(sc, spec.method, dx=dx, t_end=spec.t_end, params=params, check=check,
-                  options=dict(spec.options) or None)
+                  options=dict(spec.options) or None, preset=spec.preset)
     res = run(setup, progress=False, on_error="return")
     if not res.ok:
         from .run import describe
@@ -312,7 +313,8 @@ class _Bar(_RunBar):
 def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
               init: dict | None = None, smooth: float = 1e-4, block: int = 25,
               patience: int = 8, rtol: float = 1e-3, optimizer=None, progress: bool | None = None,
-              max_failures: int = 5, options: dict | None = None) -> CalibrationResult:
+              max_failures: int = 5, options: dict | None = None,
+              preset: str | None = None) -> CalibrationResult:
     """Calibrate ``names`` on several scenes at once with an optax optimiser (Adam by default).
 
     - ``scenes``: :class:`TrainScene` s or strings ``'name'`` / ``'name@dx'`` (see
@@ -329,6 +331,8 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
     - ``options``: scheme :class:`~pecm_jax.scheme.Options` overrides for every scene (e.g.
       ``{'kernel_h': 'h_ij'}``); saved with the result (``pecm-jax run --options FILE`` reads
       them back).
+    - ``preset``: a scheme preset for every scene (:mod:`pecm_jax.presets`, e.g.
+      ``'accurate'``); its parameters are the starting point unless ``init`` gives others.
 
     Returns a :class:`CalibrationResult` with the best parameters seen and the history.
     """
@@ -345,7 +349,7 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
         raise ValueError(f"steps must be >= 0, got {steps}")
     if progress is None:
         progress = sys.stderr.isatty()
-    specs = [_with_options(parse_scene(s), options) for s in scenes]
+    specs = [_with_options(parse_scene(s), options, preset) for s in scenes]
     if not specs:
         raise ValueError("give at least one scene to calibrate on")
     init = dict(init or {})
@@ -446,11 +450,14 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
         stop_reason=reason, wall_time=time.perf_counter() - wall0, compile_time=compile_time,
         settings={"lr": lr, "smooth": smooth, "block": block, "patience": patience,
                   "rtol": rtol, "names": list(names), "max_steps": steps,
-                  "options": dict(options or {})})
+                  "options": dict(options or {}), "preset": preset})
 
 
-def _with_options(spec: TrainScene, options: dict | None) -> TrainScene:
-    """``spec`` with the scheme ``options`` merged over its own."""
+def _with_options(spec: TrainScene, options: dict | None, preset: str | None = None
+                  ) -> TrainScene:
+    """``spec`` with the scheme ``options`` merged over its own (and ``preset``, if given)."""
+    if preset is not None:
+        spec = dataclasses.replace(spec, preset=preset)
     if not options:
         return spec
     return dataclasses.replace(spec, options=tuple(sorted({**dict(spec.options),
@@ -459,7 +466,7 @@ def _with_options(spec: TrainScene, options: dict | None) -> TrainScene:
 
 def evaluate(scenes, params: dict | None = None, *, smooth: float = 1e-4,
              progress: bool = False, keep_results: bool = False,
-             options: dict | None = None) -> list[dict]:
+             options: dict | None = None, preset: str | None = None) -> list[dict]:
     """Run each scene (plain driver, no gradient) at ``params`` and return one row per scene:
     the smooth loss (as in training), the normalised L1 error per field (all clouds), ρ's
     unnormalised L1 (Σ b_i |ρ_i − ρ_exact|) and the status (and the
@@ -468,10 +475,10 @@ def evaluate(scenes, params: dict | None = None, *, smooth: float = 1e-4,
     from .scene import build
     rows = []
     for s in scenes:
-        spec = _with_options(parse_scene(s), options)
+        spec = _with_options(parse_scene(s), options, preset)
         sc, dx, label = resolve(spec)
         setup = build(sc, spec.method, dx=dx, t_end=spec.t_end, params=params,
-                      options=dict(spec.options) or None)
+                      options=dict(spec.options) or None, preset=spec.preset)
         length = float(np.sum(np.asarray(setup.clouds.b)[np.asarray(setup.clouds.real)]))
         res = run(setup, progress=progress, on_error="return")
         sol = setup.scene.exact()
@@ -501,14 +508,10 @@ def _cmd_calibrate(args) -> int:
     names = tuple(n.strip() for n in args.names.split(",") if n.strip())
     try:
         init = read_json_table(args.params, "params", "--params") or {}
-        from .presets import get_preset
-        # a preset: its options for every scene, its parameters as the starting point
-        options, init = get_preset(args.preset).resolve(
-            "pecm", read_json_table(args.options, "options", "--options") or {}, {}, init,
-            where="--options")
         res = calibrate(args.scene, steps=args.steps, lr=args.lr, names=names, init=init,
                         patience=args.patience, progress=not args.quiet,
-                        options=options or None)
+                        options=read_json_table(args.options, "options", "--options"),
+                        preset=args.preset)
     except ValueError as err:
         print(f"pecm-jax calibrate: error: {err}", file=sys.stderr)
         return 2

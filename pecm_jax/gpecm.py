@@ -27,8 +27,9 @@ PECM's mass-weighted kernel W^P (16)–(18) is *not* used: in an antisymmetric f
 Model 2's exactness (see :func:`antisymmetric_gradient`).
 
 Parameters (array leaves of :class:`~pecm_jax.scheme.Params`): α scales the acoustic impedance
-ρc and β the shock term of the two-shock impedance; τ is the CFL number. The other Table III
-parameters take no part.
+ρc and β the shock term of the two-shock impedance; δ the pressure-driven term of the
+continuity equation (the part of PECM's Φ, eq. 22); τ is the CFL number. The other Table III
+parameters (ε, g1, g2, η, θ) take no part.
 """
 
 from __future__ import annotations
@@ -108,17 +109,21 @@ def riemann_two_shock(p_l, u_l, w_l, p_r, u_r, w_r, p_floor, mask):
     return jnp.maximum(p_star, p_floor), u_star
 
 
-def continuity_velocity(p_l, u_l, w_l, p_r, u_r, w_r, mask):
+def continuity_velocity(p_l, u_l, w_l, p_r, u_r, w_r, delta, mask):
     """The pair velocity of the continuity equation between clouds of one material,
-    u_c = (u_l + u_r)/2 + (p_l − p_r)/(W_l + W_r): the pressure-driven part of the Riemann
-    solver's u* without its impedance-weighted mean. (u* itself, inside one material, compresses
-    the light side of a shock too much while the clouds move with v: Noh's plateau comes out
-    4.6 % too dense with it, 0.4 % with u_c; docs/accurate_scheme.md.) On a pair it plays the
-    part of PECM's velocity factor Φ (22), δ h (p_i − p_j)/(c ρ) ∼ (p_l − p_r)/(W_l + W_r).
-    Across the material interface the scheme takes u* (the interface moves with it)."""
+    u_c = (u_l + u_r)/2 + δ (p_l − p_r)/(W_l + W_r): the mean velocity plus δ times the
+    pressure-driven part of the Riemann solver's u*. On a pair it plays the part of PECM's
+    velocity factor Φ (22), δ h (p_i − p_j)/(c ρ) ∼ δ (p_l − p_r)/(W_l + W_r), with the same
+    parameter δ. δ = 0 is the plain continuity equation (clouds move with v, so their density
+    follows their spacing; Sod's contact converges at order 0.7 in e); δ = 1 is u* without its
+    impedance-weighted mean (Sod's post-shock plateau keeps an offset, order 0.8 in p). The
+    preset's δ = 0.3 gives order ≥ 0.9 in every field (docs/accurate_scheme.md). u* itself,
+    inside one material, compresses the light side of a shock too much (Noh's plateau 4.6 %
+    too dense); across the material interface the scheme takes u* (the interface moves with
+    it)."""
     den = w_l + w_r
     ok = mask & (den > 0.0)
-    return 0.5 * (u_l + u_r) + jnp.where(ok, (p_l - p_r) / jnp.where(ok, den, 1.0), 0.0)
+    return 0.5 * (u_l + u_r) + delta * jnp.where(ok, (p_l - p_r) / jnp.where(ok, den, 1.0), 0.0)
 
 
 def antisymmetric_gradient(b_i, b_j, grad_ij, grad_ji):
@@ -207,7 +212,7 @@ class GodunovPECM(Scheme):
         # continuity_velocity between clouds of one material (their positions follow v); a
         # pair pulling apart past the no-tension floor (a gap opening) does not couple at all
         u_c = jnp.where(I["mat"] == J["mat"],
-                        continuity_velocity(p_j, u_l, w_l, p_i, u_r, w_r, M), u_star)
+                        continuity_velocity(p_j, u_l, w_l, p_i, u_r, w_r, params.delta, M), u_star)
         v_c = jnp.where(M & (p_raw >= floor), s * u_c, jnp.where(M, I["v"], 0.0))
         return godunov_rate_terms(b_j, jnp.where(M, I["v"], 0.0), v_c, v_star, p_star, G,
                                   pv["grad_b"])

@@ -157,10 +157,12 @@ def test_noh_within_two_percent():
 
 
 def test_sod_converges():
-    """Observed order of L1(ρ) on Sod between ΔX = 1/180 and 1/360 (the full 1/360 → 1/1440
-    measurement is in docs/accurate_scheme.md)."""
-    e = [float(_l1_vol("sod", dx)[2]["rho"]["all"]["L1"]) for dx in (1 / 180, 1 / 360)]
-    assert np.log2(e[0] / e[1]) >= 0.8
+    """Observed order of L1 of ρ, v, p, e on Sod between ΔX = 1/180 and 1/360 ≥ 0.85 (the
+    1/360 → 1/1440 measurement with `pecm-jax order` is in docs/accurate_scheme.md)."""
+    errs = [_l1_vol("sod", dx)[2] for dx in (1 / 180, 1 / 360)]
+    for q in ("rho", "v", "p", "e"):
+        e0, e1 = (float(e[q]["all"]["L1"]) for e in errs)
+        assert np.log2(e0 / e1) >= 0.85, q
 
 
 def test_gradient_through_a_run_matches_finite_differences():
@@ -168,21 +170,24 @@ def test_gradient_through_a_run_matches_finite_differences():
     s = pj.build(sc, "pecm", dx=5e-2, t_end=0.05, preset="accurate")
     from pecm_jax.integrate import simulate
 
-    def loss(alpha, beta):
-        prm = dataclasses.replace(s.params, alpha=alpha, beta=beta)
+    def loss(alpha, beta, delta=s.params.delta):
+        prm = dataclasses.replace(s.params, alpha=alpha, beta=beta, delta=delta)
         c = simulate(s.clouds, s.model, prm, 60, block=20).clouds
         return jnp.sum(jnp.where(c.active & ~c.ghost, c.m * c.e * c.rho, 0.0))
 
-    f = jax.jit(jax.value_and_grad(loss, argnums=(0, 1)))
-    for a0, b0 in ((1.0, 2.0), (1.0, 0.0)):           # β = 0: the edge of its range
-        a0, b0 = jnp.asarray(a0), jnp.asarray(b0)
-        _, (ga, gb) = f(a0, b0)
-        assert np.isfinite(float(ga)) and np.isfinite(float(gb))
+    f = jax.jit(jax.value_and_grad(loss, argnums=(0, 1, 2)))
+    # the preset's values, then β = 0 and δ = 0: the edges of their ranges
+    for a0, b0, d0 in ((1.0, 2.0, 0.3), (1.0, 0.0, 0.0)):
+        a0, b0, d0 = jnp.asarray(a0), jnp.asarray(b0), jnp.asarray(d0)
+        _, (ga, gb, gd) = f(a0, b0, d0)
+        assert all(np.isfinite(float(g)) for g in (ga, gb, gd))
         h = 1e-5
-        fd_a = (f(a0 + h, b0)[0] - f(a0 - h, b0)[0]) / (2 * h)
+        fd_a = (f(a0 + h, b0, d0)[0] - f(a0 - h, b0, d0)[0]) / (2 * h)
+        fd_d = (f(a0, b0, d0 + h)[0] - f(a0, b0, d0 - h)[0]) / (2 * h)
         assert float(ga) == pytest.approx(float(fd_a), rel=1e-5, abs=1e-10)
+        assert float(gd) == pytest.approx(float(fd_d), rel=1e-5, abs=1e-10)
         if float(b0) > 0:
-            fd_b = (f(a0, b0 + h)[0] - f(a0, b0 - h)[0]) / (2 * h)
+            fd_b = (f(a0, b0 + h, d0)[0] - f(a0, b0 - h, d0)[0]) / (2 * h)
             assert float(gb) == pytest.approx(float(fd_b), rel=1e-5, abs=1e-10)
 
 
