@@ -117,7 +117,7 @@ def continuity_velocity(p_l, u_l, w_l, p_r, u_r, w_r, delta, mask):
     parameter δ. δ = 0 is the plain continuity equation (clouds move with v, so their density
     follows their spacing; Sod's contact converges at order 0.7 in e); δ = 1 is u* without its
     impedance-weighted mean (Sod's post-shock plateau keeps an offset, order 0.8 in p). The
-    preset's δ = 0.3 gives order ≥ 0.9 in every field (docs/accurate_scheme.md). u* itself,
+    preset's δ = 0.4 balances Sod and Model 1 (docs/accurate_scheme.md). u* itself,
     inside one material, compresses the light side of a shock too much (Noh's plateau 4.6 %
     too dense); across the material interface the scheme takes u* (the interface moves with
     it)."""

@@ -90,7 +90,7 @@ class AccuratePreset(Preset):
     pair smoothing length h_ij, the renormalised, linearly corrected (n_c = 1) gradient, and
     h0 = 1.2 ΔX (sharper shocks than Table III's 1.5 ΔX; docs/accurate_scheme.md).
     Uncalibrated parameters: α = 1, β = 2 (as Table III, here the impedance's acoustic and
-    shock coefficients), δ = 0.3 (the continuity equation's pressure term, PECM's Φ),
+    shock coefficients), δ = 0.4 (the continuity equation's pressure term, PECM's Φ),
     τ = 0.25."""
 
     name = "accurate"
@@ -105,7 +105,7 @@ class AccuratePreset(Preset):
 
     @property
     def params(self) -> dict:
-        return {"alpha": 1.0, "beta": 2.0, "delta": 0.3, "tau": 0.25}
+        return {"alpha": 1.0, "beta": 2.0, "delta": 0.4, "tau": 0.25}
 
 
 PRESETS: dict[str, Preset] = {p.name: p for p in (PaperPreset(), AccuratePreset())}

@@ -177,7 +177,7 @@ def test_gradient_through_a_run_matches_finite_differences():
 
     f = jax.jit(jax.value_and_grad(loss, argnums=(0, 1, 2)))
     # the preset's values, then β = 0 and δ = 0: the edges of their ranges
-    for a0, b0, d0 in ((1.0, 2.0, 0.3), (1.0, 0.0, 0.0)):
+    for a0, b0, d0 in ((1.0, 2.0, 0.4), (1.0, 0.0, 0.0)):
         a0, b0, d0 = jnp.asarray(a0), jnp.asarray(b0), jnp.asarray(d0)
         _, (ga, gb, gd) = f(a0, b0, d0)
         assert all(np.isfinite(float(g)) for g in (ga, gb, gd))
