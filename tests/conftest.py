@@ -24,14 +24,16 @@ def paper_scenes():
 
 def run_notebook(path, env: dict | None = None, timeout: int = 600) -> str:
     """Execute the notebook at ``path`` top to bottom (in its own directory, with ``env`` set
-    for the kernel) and return the text of all its outputs. The notebook must be stored
-    without outputs."""
+    for the kernel) and return the text of all its outputs. The stored outputs (the notebooks
+    are committed with them, ``notebooks/execute.py``) are cleared first, so only what this
+    execution prints is returned."""
     import nbformat  # part of the test extra: fail if missing
     from nbclient import NotebookClient
 
     nb = nbformat.read(path, as_version=4)
-    assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), \
-        f"store {path} without outputs"
+    for c in nb.cells:
+        if c.cell_type == "code":
+            c.outputs, c.execution_count = [], None
     old = {k: os.environ.get(k) for k in (env or {})}
     os.environ.update(env or {})
     try:
