@@ -53,7 +53,8 @@ import numpy as np
 
 from .integrate import Model, simulate
 from .metrics import FIELDS, errors_against
-from .run import _Bar as _RunBar
+from .progress import bar as progress_bar
+from .progress import move_to
 from .scheme import Params, eos
 
 __all__ = ["DEFAULT_NAMES", "OPTIONAL_NAMES", "TrainScene", "Prepared", "CalibrationResult",
@@ -294,22 +295,6 @@ def load_params(path) -> dict:
     return read_json_table(Path(path), "params") or {}
 
 
-class _Bar(_RunBar):
-    """Progress line on stderr: optimiser step, loss, parameters."""
-
-    def __init__(self, total, enabled):
-        super().__init__(total, "calibrate", enabled)
-
-    def update(self, k, loss, prm):
-        if not self.enabled:
-            return
-        n = int(20 * min(1.0, k / max(1, self.total)))
-        ps = " ".join(f"{a}={v:.4g}" for a, v in prm.items())
-        sys.stderr.write(f"\r{self.label} [{'#' * n}{'.' * (20 - n)}] {k}/{self.total} "
-                         f"loss={loss:.5g} {ps} {time.perf_counter() - self.t0:.0f}s   ")
-        sys.stderr.flush()
-
-
 def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
               init: dict | None = None, smooth: float = 1e-4, block: int = 25,
               patience: int = 8, rtol: float = 1e-3, optimizer=None, progress: bool | None = None,
@@ -333,6 +318,8 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
       them back).
     - ``preset``: a scheme preset for every scene (:mod:`pecm_jax.presets`, e.g.
       ``'accurate'``); its parameters are the starting point unless ``init`` gives others.
+    - ``progress``: a bar of the optimiser steps showing the loss, the parameters and the time
+      per step (:func:`pecm_jax.progress.bar`: on a terminal, never with ``False``).
 
     Returns a :class:`CalibrationResult` with the best parameters seen and the history.
     """
@@ -347,8 +334,6 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
         raise ValueError("no parameters to calibrate")
     if steps < 0:
         raise ValueError(f"steps must be >= 0, got {steps}")
-    if progress is None:
-        progress = sys.stderr.isatty()
     specs = [_with_options(parse_scene(s), options, preset) for s in scenes]
     if not specs:
         raise ValueError("give at least one scene to calibrate on")
@@ -395,7 +380,7 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
         learning_rate=lr)
     state = opt.init(logp)
     history = []
-    bar = _Bar(steps, progress)
+    bar = progress_bar(steps, "calibrate", progress, unit="step")
     loss, grads, per, ok = evaluate_all(logp)
     if not ok:
         raise ValueError(f"the loss is not defined at the initial parameters ({per})")
@@ -412,7 +397,7 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
                         "time": time.perf_counter() - wall0})
 
     record(0, loss, per, logp, grads, True)
-    bar.update(0, loss, cur(logp))
+    move_to(bar, 0, loss=loss, **cur(logp))
     k = 0
     while k < steps:
         updates, new_state = opt.update(grads, state, logp)
@@ -430,7 +415,7 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
         k += 1
         logp, state, loss, grads, per = new_lp, new_state, n_loss, n_grads, n_per
         record(k, loss, per, logp, grads, True)
-        bar.update(k, loss, cur(logp))
+        move_to(bar, k, loss=loss, **cur(logp))
         if loss < best[0] * (1.0 - rtol):
             since_best = 0
         else:

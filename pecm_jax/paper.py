@@ -26,12 +26,14 @@ from __future__ import annotations
 import csv
 import json
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from .progress import bar as progress_bar
+from .progress import write
 
 __all__ = ["PAPER_MODELS", "CASES", "DEFAULT_CASES", "Case", "CaseRun", "Reproduction",
            "reproduce", "case_setup", "run_case", "plot_case", "animate_case", "error_rows",
@@ -283,7 +285,7 @@ def _errors(result) -> dict:
 
 def run_case(case: Case | str, method: str, dx: float = REFERENCE_DX, *, params: dict | None = None,
              options: dict | None = None, snapshot_every: int | None = None, n_frames: int = 0, progress: bool = True,
-             label: str = "", preset: str | None = None) -> CaseRun:
+             preset: str | None = None) -> CaseRun:
     """Build and run one case with ``method``; never raises for a run that breaks down.
 
     When a run stops, :func:`pecm_jax.run.run` returns the state just before the refused step.
@@ -759,7 +761,9 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
     - ``preset``: a scheme preset for the PECM runs (:mod:`pecm_jax.presets`, e.g.
       ``'accurate'``); RKPM runs keep the paper's baseline.
     - ``animate``: also a gif per case (runs keep ~``n_frames`` snapshots).
-    - ``progress``: a line per run and the driver's progress bar (stderr).
+    - ``progress``: a bar of the runs and each run's own (:func:`pecm_jax.progress.bar`: on a
+      terminal), and a line per run with its size, cost and status (stderr); none with
+      ``False``.
 
     Never raises for a run that breaks down or fails; see the tables. Returns a
     :class:`Reproduction`.
@@ -791,29 +795,27 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
     files = {"figures": [], "animations": [], "tables": []}
     runs = {}
     t0 = time.perf_counter()
-    total = len(models) * len(methods)
-    k = 0
-    log = (lambda s: (sys.stderr.write(s + "\n"), sys.stderr.flush())) if progress else (lambda s: None)
+    log = write if progress else (lambda s: None)
     log(f"pecm-jax paper: {len(models)} cases × {len(methods)} methods at ΔX = {1e3 * dx:.4g} mm "
         f"-> {out}")
+    bar = progress_bar(len(models) * len(methods), "paper", progress, unit="run")
     for name in models:
         case = CASES[name]
         case_runs = []
         for method in methods:
-            k += 1
-            label = f"[{k}/{total}]"
-            log(f"{label} {name} {method.upper()} ...")
+            bar.set_description(f"paper {name} {method.upper()}")
             cr = run_case(case, method, dx, params=params, options=options, n_frames=n_frames if animate else 0,
-                          progress=progress, label=label, preset=preset)
+                          progress=progress, preset=preset)
+            bar.update(1)
             runs[(name, method)] = cr
             case_runs.append(cr)
             if cr.result is not None:
                 r = cr.result
-                log(f"{label} {name} {method.upper()}: {cr.setup.n_left}+{cr.setup.n_right} clouds, "
+                log(f"{name} {method.upper()}: {cr.setup.n_left}+{cr.setup.n_right} clouds, "
                     f"{r.steps} steps, wall {r.wall_time:.2f} s, compile {r.compile_time:.1f} s — "
                     f"{cr.status_text}")
             else:
-                log(f"{label} {name} {method.upper()}: {cr.status_text}")
+                log(f"{name} {method.upper()}: {cr.status_text}")
         try:
             fig = plot_case(case_runs, out / f"{name}.png", dpi=dpi)
             plt.close(fig)
@@ -825,6 +827,7 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
                 files["animations"].append(animate_case(case_runs, out / f"{name}.gif"))
             except Exception as exc:  # pragma: no cover
                 log(f"  animation for {name} failed: {type(exc).__name__}: {exc}")
+    bar.close()
     run_list = list(runs.values())
     (out / "errors.md").write_text(f"# Normalised errors at ΔX = {1e3 * dx:.4g} mm\n\n"
                                    + errors_markdown(run_list))

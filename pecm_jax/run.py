@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 import time
 from typing import Any
 
@@ -27,6 +26,8 @@ from .integrate import (OK, OVERFLOW, QUANTITY_NAMES, STATUS_NAMES, advance, ini
                         stable_dt)
 from .kernels import get_kernel
 from .neighbours import MAX_EXTRA, allocate
+from .progress import BY_FRACTION, move_to
+from .progress import bar as progress_bar
 from .scheme import eos
 from .state import Clouds
 
@@ -139,29 +140,6 @@ def describe(rep: dict) -> str:
     return s
 
 
-class _Bar:
-    """A small progress bar on stderr, by simulated time."""
-
-    def __init__(self, total, label, enabled):
-        self.total, self.label, self.enabled = total, label, enabled and total > 0
-        self.t0 = time.perf_counter()
-
-    def update(self, t, steps):
-        if not self.enabled:
-            return
-        frac = min(max(t / self.total, 0.0), 1.0)
-        n = int(30 * frac)
-        el = time.perf_counter() - self.t0
-        sys.stderr.write(f"\r{self.label} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}% "
-                         f"t={t:.4g} steps={steps} {el:.1f}s")
-        sys.stderr.flush()
-
-    def close(self):
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
-
-
 def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, block: int = 50,
         max_steps: int | None = None, progress: bool | None = None, on_error: str = "raise",
         max_reallocations: int = 8, allocate: bool = True) -> Result:
@@ -173,7 +151,8 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
     - ``chunk_steps``: steps per jitted call; the progress bar advances between calls.
     - ``max_steps``: give up (status: time step collapsed) after this many steps; default
       100 × the estimate at the initial time step.
-    - ``progress``: show a bar (default: when stderr is a terminal).
+    - ``progress``: a bar by simulated time on stderr (:func:`pecm_jax.progress.bar`): shown
+      when stderr is a terminal, never with ``False``.
     - ``on_error``: ``'raise'`` a :class:`SimulationError`, or ``'return'`` the result with its
       status and last good state.
     - ``max_reallocations``: how often the extra-pair capacity may grow during the run.
@@ -190,8 +169,6 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
             continue
         if isinstance(val, bool) or not isinstance(val, int) or val < lo:
             raise ValueError(f"{key} must be an integer >= {lo}, got {val!r}")
-    if progress is None:
-        progress = sys.stderr.isatty()
     est = estimate_steps(setup)
     max_steps = max_steps or 100 * est + 100
     if snapshot_every:
@@ -204,7 +181,8 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
     if snaps is not None:
         snaps.append((setup.clouds, 0.0, 0))
     t_end = float(model.t_end)
-    bar = _Bar(t_end, f"{setup.scene.name}/{model.opts.method}", progress)
+    bar = progress_bar(t_end, f"{setup.scene.name}/{model.opts.method}", progress,
+                       bar_format=BY_FRACTION)
     compile_time = 0.0
     compiled = {}
     realloc = 0
@@ -234,7 +212,7 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
                                   float(out[1][b]), int(steps_arr[b])))
                     last = steps_arr[b]
         t, steps = float(carry.t), int(carry.step)
-        bar.update(t, steps)
+        move_to(bar, min(t, t_end), t=t, steps=steps)
         if code != OK or t >= t_end:
             break
         if steps >= max_steps:

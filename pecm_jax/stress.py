@@ -51,7 +51,6 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-import sys
 import time
 import warnings
 
@@ -60,6 +59,7 @@ import numpy as np
 from .integrate import OK, OVERFLOW, STATUS_NAMES, init_carry
 from .materials import Material
 from .metrics import errors_against
+from .progress import bar as progress_bar
 from .scene import District, Scene, build
 from .scheme import eos
 
@@ -271,23 +271,20 @@ def run_cases(cases, method: str, *, n_per_district: int = 100, step_factor: int
 
     All cases of a matrix have one padded shape, so they share one compiled chunk (a plain
     loop: batching them with ``jax.vmap`` measured slower per case on the CPU, see
-    docs/stability.md)."""
+    docs/stability.md). ``progress``: a bar of the cases (:func:`pecm_jax.progress.bar`: on a
+    terminal, never with ``False``)."""
     opts = tuple(sorted((options or {}).items()))
     out = []
-    t0 = time.perf_counter()
-    for n, c in enumerate(cases):
+    bar = progress_bar(len(cases), method, progress, unit="case")
+    for c in cases:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             s = build(scene_of(c, n_per_district, reach=reach, options=opts), method,
                       k_half=k_half, check=check, preset=preset)
         out.append(run_setup(c, s, step_factor=step_factor, bound=bound,
                              chunk_steps=chunk_steps, max_reallocations=max_reallocations))
-        if progress:
-            el = time.perf_counter() - t0
-            sys.stderr.write(f"\r{method}: {n + 1}/{len(cases)} cases, {el:.0f}s ")
-            sys.stderr.flush()
-    if progress:
-        sys.stderr.write("\n")
+        bar.update(1)
+    bar.close()
     return out
 
 

@@ -52,7 +52,9 @@ import numpy as np
 
 from .integrate import OK, OVERFLOW, advance, init_carry
 from .metrics import FIELDS, errors
-from .run import Result, _Bar, estimate_steps, initial_capacity, status_report
+from .progress import BY_FRACTION, move_to
+from .progress import bar as progress_bar
+from .run import Result, estimate_steps, initial_capacity, status_report
 
 __all__ = ["sweep", "SweepResult", "init_distributed", "stack_setups", "resolution_setups", "member_errors",
            "observed_order", "plot_order", "order_table", "add_cli"]
@@ -204,6 +206,8 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
 
     ``shard``: split the batch axis over all devices (default: if more than one is visible).
     ``max_steps``: per-member step limit (default 100 × its initial-step estimate + 100).
+    ``progress``: a bar of the slowest member's fraction of its t_end (process 0 only;
+    :func:`pecm_jax.progress.bar`: on a terminal, never with ``False``).
     ``allocate``: size the shared extra-pair capacity from the members' initial states (else
     the members' own ``model.n_extra``, the largest, is used as it is).
     """
@@ -211,9 +215,7 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
     nm = len(setups)
     if nm == 0:
         raise ValueError("sweep: no members")
-    if progress is None:
-        progress = sys.stderr.isatty()
-    progress = progress and jax.process_index() == 0
+    progress = progress is not False and jax.process_index() == 0   # one bar, process 0's
     n_dev_avail = len(jax.devices())
     if shard is None:
         shard = n_dev_avail > 1
@@ -234,7 +236,8 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
         carry, model, params = (_put(a, sharding) for a in (carry, model, params))
     n_blocks = max(1, chunk_steps // block)
     compile_time, realloc, steps_run = 0.0, 0, 0
-    bar = _Bar(1.0, f"{label}/{model.opts.method} x{nm}", progress)
+    bar = progress_bar(1.0, f"{label}/{model.opts.method} x{nm}", progress,
+                       bar_format=BY_FRACTION)
     wall0 = time.perf_counter()
     while True:
         key = _signature((carry, model, params), n_blocks, block, n_dev)
@@ -253,7 +256,7 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
         steps_run += n_blocks * block
         t, steps = _fetch((carry.t, carry.step))
         frac = float(np.min(np.where(codes == OK, t / t_end, 1.0)))
-        bar.update(frac, int(steps.max()))
+        move_to(bar, frac, steps=int(steps.max()))
         done = (t >= t_end) | (codes != OK) | (steps >= limit)
         if np.all(done):
             break

@@ -1,4 +1,6 @@
+import io
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -15,6 +17,21 @@ jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
 
 import pecm_jax  # noqa: E402,F401
+
+
+class Terminal(io.StringIO):
+    """A text buffer that says it is a terminal (so that progress bars draw into it)."""
+
+    def isatty(self):
+        return True
+
+
+def fake_terminal(monkeypatch) -> Terminal:
+    """``sys.stderr`` replaced by a :class:`Terminal` for the rest of the test; returns the
+    buffer. Call it in the test's body: pytest sets its own ``sys.stderr`` after the fixtures."""
+    buf = Terminal()
+    monkeypatch.setattr(sys, "stderr", buf)
+    return buf
 
 
 @pytest.fixture(scope="session")

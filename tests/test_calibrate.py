@@ -4,6 +4,7 @@ loop, the CLI and its parameter file, and the notebook (reduced size)."""
 import dataclasses
 import json
 import math
+import re
 from pathlib import Path
 
 import jax
@@ -15,7 +16,7 @@ import pecm_jax as pj
 from pecm_jax import calibrate as C
 from pecm_jax.cli import main
 from pecm_jax.io import read_json_table
-from conftest import run_notebook
+from conftest import fake_terminal, run_notebook
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK = ROOT / "notebooks" / "calibrate.ipynb"
@@ -95,12 +96,18 @@ def test_loss_is_the_smoothed_normalised_l1_error(small):
     assert 0.0 < float(loss) < 0.2
 
 
-def test_calibrate_cli_lowers_the_loss_and_writes_a_params_file(tmp_path, capsys):
+def test_calibrate_cli_lowers_the_loss_and_writes_a_params_file(tmp_path, capsys, monkeypatch):
     out = tmp_path / "params.json"
-    rc = main(["calibrate", SMALL, "--steps", "3", "--lr", "0.1", "--out", str(out), "--quiet"])
+    terminal = fake_terminal(monkeypatch)
+    rc = main(["calibrate", SMALL, "--steps", "3", "--lr", "0.1", "--out", str(out)])
     assert rc == 0
     text = capsys.readouterr().out
     assert "alpha" in text and "lower" in text
+    # the progress bar: optimiser steps, the loss, every parameter, the time per step
+    bar = terminal.getvalue().split("\r")[-1]
+    assert bar.startswith("calibrate") and "3/3" in bar and "loss=" in bar
+    assert all(f"{k}=" in bar for k in C.DEFAULT_NAMES)
+    assert re.search(r"(s/step|step/s)", bar), bar
     d = json.loads(out.read_text())
     cal = d["calibration"]
     assert cal["best_loss"] < cal["initial_loss"]

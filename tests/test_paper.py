@@ -7,15 +7,17 @@ from pathlib import Path
 
 from pecm_jax import paper
 from pecm_jax.cli import main
-from conftest import run_notebook
+from conftest import fake_terminal, run_notebook
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK = ROOT / "notebooks" / "paper_models.ipynb"
 
 
-def test_reproduce_two_models_coarse(tmp_path):
+def test_reproduce_two_models_coarse(tmp_path, monkeypatch):
+    terminal = fake_terminal(monkeypatch)
     rep = paper.reproduce(dx=4e-3, out_dir=tmp_path, models=("model2", "model4"),
                           progress=False)
+    assert terminal.getvalue() == ""          # progress=False (--quiet): no bar, no lines
     for name in ("model2.png", "model4.png", "errors.md", "errors.csv", "summary.md",
                  "summary.csv", "summary.json"):
         assert (tmp_path / name).stat().st_size > 0, name
@@ -51,13 +53,18 @@ def test_reproduce_two_models_coarse(tmp_path):
     assert rep.run("model4", "pecm").ok
 
 
-def test_cli_paper_subcommand(tmp_path, capsys):
+def test_cli_paper_subcommand(tmp_path, capsys, monkeypatch):
+    terminal = fake_terminal(monkeypatch)
     rc = main(["paper", "--dx", "4e-3", "--out-dir", str(tmp_path), "--models", "model4",
-               "--methods", "rkpm", "--quiet"])
+               "--methods", "rkpm"])
     assert rc == 0
     out = capsys.readouterr().out
     assert "model4" in out and "stopped at step" in out
     assert (tmp_path / "model4.png").exists()
+    # on a terminal: a bar of the runs, each run's own bar, a line per run
+    err = terminal.getvalue()
+    assert "paper model4 RKPM" in err and "1/1" in err and "model4/rkpm" in err
+    assert "model4 RKPM: " in err and "stopped at step" in err
     assert main(["paper", "--models", "nope", "--out-dir", str(tmp_path)]) == 2
 
 

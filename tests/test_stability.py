@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import pecm_jax as pj
+from conftest import fake_terminal
 from pecm_jax import integrate as I
 from pecm_jax import stress as S
 from pecm_jax.run import _CHUNK, status_report
@@ -137,6 +138,20 @@ def reduced():
     return {(m, check): S.run_cases(REDUCED, m, n_per_district=N_TEST, progress=False,
                                     max_reallocations=r, check=check)
             for m, r, check in (("pecm", 1, False), ("rkpm", 0, False), ("rkpm", 0, True))}
+
+
+def test_the_matrix_shows_a_bar_of_its_cases_on_a_terminal(monkeypatch):
+    terminal = fake_terminal(monkeypatch)
+    out = S.run_cases(REDUCED[:1], "pecm", n_per_district=N_TEST, max_reallocations=1,
+                      check=False)
+    assert len(out) == 1
+    bar = terminal.getvalue().split("\r")[-1]
+    assert bar.startswith("pecm") and "1/1" in bar and "case" in bar
+    terminal.truncate(0)
+    terminal.seek(0)
+    S.run_cases(REDUCED[:1], "pecm", n_per_district=N_TEST, max_reallocations=1, check=False,
+                progress=False)
+    assert terminal.getvalue() == ""
 
 
 def test_the_matrix_is_the_documented_882_cases_and_holds_the_reduced_one():

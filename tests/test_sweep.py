@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import pecm_jax  # noqa: F401  (float64)
-from conftest import run_notebook
+from conftest import fake_terminal, run_notebook
 from pecm_jax.run import run
 from pecm_jax.scene import SceneError, build, load_scene
 from pecm_jax.smooth import SimpleWave
@@ -29,12 +29,16 @@ def _short_model1():
     return load_scene("model1").replace(t_end=1.0e-6)
 
 
-def test_vmapped_sweep_of_four_resolutions_equals_four_separate_runs():
+def test_vmapped_sweep_of_four_resolutions_equals_four_separate_runs(monkeypatch):
     sc = _short_model1()
     dxs = [4e-3, 3e-3, 2e-3, 1.5e-3]
     # a window narrower than the lattice needs: the batch sums the rest as extra pairs
     setups = resolution_setups(sc, "pecm", dxs, k_half=2)
-    res = sweep(setups, progress=False, shard=False)
+    terminal = fake_terminal(monkeypatch)
+    res = sweep(setups, shard=False)
+    bar = terminal.getvalue().split("\r")[-1]       # the bar by the slowest member's t / t_end
+    assert bar.startswith("sweep/pecm x4") and "100%" in bar
+    assert f"steps={max(r.steps for r in res)}" in bar
     assert res.k_half == 2
     assert len(res) == 4 and res.ok
     steps = []
