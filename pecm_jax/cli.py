@@ -134,7 +134,8 @@ def make_parser():
                     help="initial spacing of the paper's models [m] (default 1e-3 = Table III); "
                          "Sod and Noh are scaled by dx/1 mm, sod720 stays at 1/720")
     pp.add_argument("--out-dir", default="results", help="output directory (default results/)")
-    pp.add_argument("--animate", action="store_true", help="also write a gif per model")
+    pp.add_argument("--animate", action="store_true", help="also write an animation per case (an MP4 where "
+                    "ffmpeg is installed, else a GIF)")
     pp.add_argument("--params", default=None, help="scheme parameters overriding Table III, a "
                     "JSON file or inline JSON")
     pp.add_argument("--options", default=None, help="scheme options overriding the scenes', "

@@ -13,7 +13,8 @@
 - ``summary.md`` / ``summary.csv`` / ``summary.json``: steps, wall time, compile time, clouds,
   domain and district lengths, status, and interface diagnostics (gap between the districts,
   wall heating of the clouds next to the interface, maximum relative error).
-- ``<case>.gif`` (``animate=True``): the run from snapshots, both methods overlaid.
+- ``<case>.gif``, or ``<case>.mp4`` where ffmpeg is installed (``animate=True``): the run from
+  snapshots, both methods overlaid.
 
 Cases: the paper's ``model1`` … ``model5`` at ``dx``; ``sod`` and ``noh`` at their scene spacing
 scaled by dx / 1 mm (so halving dx halves theirs too); ``sod720``: Sod with 720 clouds on
@@ -26,6 +27,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,7 +38,8 @@ from .progress import bar as progress_bar
 from .progress import write
 
 __all__ = ["PAPER_MODELS", "CASES", "DEFAULT_CASES", "Case", "CaseRun", "Reproduction",
-           "reproduce", "case_setup", "run_case", "plot_case", "animate_case", "error_rows",
+           "reproduce", "case_setup", "run_case", "plot_case", "animate_case", "animation_suffix",
+           "error_rows",
            "errors_markdown", "summary_rows", "summary_markdown", "interface_diagnostics",
            "max_relative_error", "convergence_markdown", "PINNED_DX", "pinned_table",
            "write_pinned_table"]
@@ -625,18 +628,34 @@ def plot_case(case_runs, path=None, *, dpi: int = 80, n_exact: int = 1500, title
     return fig
 
 
+def animation_suffix() -> str:
+    """The animation format :func:`reproduce` writes: ``'.mp4'`` where ffmpeg is on the PATH,
+    else ``'.gif'``."""
+    return ".mp4" if shutil.which("ffmpeg") else ".gif"
+
+
 def animate_case(case_runs, path, *, fps: int = 8, dpi: int = 60, max_frames: int = 40) -> Path:
-    """A gif (matplotlib frames, written with pillow) of one case from the runs' snapshots: panels ρ, v, p, e, the methods overlaid
-    (PECM circles, RKPM crosses), the exact solution at each frame's time as a line. A run that
-    stopped keeps its last frame. Axis limits are fixed from the exact solution and the PECM run."""
+    """An animation of one case from the runs' snapshots (:class:`matplotlib.animation.FuncAnimation`):
+    panels ρ, v, p, e, the methods overlaid (PECM circles, RKPM crosses), the exact solution at
+    each frame's time as a line. One frame per snapshot time of the runs, at most
+    ``max_frames`` (evenly chosen), ``fps`` frames per second. A run that stopped keeps its last
+    frame. Axis limits are fixed from the exact solution and the PECM run.
+
+    The format follows ``path``'s suffix: ``.gif`` is written with Pillow, ``.mp4`` with ffmpeg
+    (a ``ValueError`` where ffmpeg is not on the PATH)."""
     import matplotlib
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
-    from PIL import Image
+    from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
     from .scheme import eos
     import equinox as eqx
     import jax.numpy as jnp
 
+    path = Path(path)
+    if path.suffix not in (".gif", ".mp4"):
+        raise ValueError(f"{path}: an animation is a .gif or an .mp4")
+    if path.suffix == ".mp4" and not shutil.which("ffmpeg"):
+        raise ValueError(f"{path}: an MP4 needs ffmpeg on the PATH; write a .gif instead")
     runs = [cr for cr in case_runs if cr.result is not None and cr.result.snapshots is not None]
     if not runs:
         raise ValueError("no snapshots: run with snapshot_every")
@@ -723,23 +742,10 @@ def animate_case(case_runs, path, *, fps: int = 8, dpi: int = 60, max_frames: in
                        (("   [" + "; ".join(stopped) + "]") if stopped else ""))
         return list(lines.values()) + [title]
 
-    # blitting: the axes, ticks and labels are drawn once, each frame only redraws the data
-    fig.set_dpi(dpi)
-    fig.canvas.draw()
-    background = fig.canvas.copy_from_bbox(fig.bbox)
-    images = []
-    for k in range(len(t_all)):
-        artists = draw(k)
-        fig.canvas.restore_region(background)
-        for art in artists:
-            (art.axes if art.axes is not None else fig).draw_artist(art)
-        fig.canvas.blit(fig.bbox)
-        buf = np.asarray(fig.canvas.buffer_rgba())
-        images.append(Image.fromarray(buf[..., :3].copy()).convert("P", palette=Image.ADAPTIVE,
-                                                                    colors=64))
-    path = Path(path)
-    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps),
-                   loop=0, optimize=True)
+    writer = FFMpegWriter(fps=fps) if path.suffix == ".mp4" else PillowWriter(fps=fps)
+    # no blitting: saving draws every frame whole, and a blitted figure title is not drawn
+    anim = FuncAnimation(fig, draw, frames=len(t_all), repeat=False)
+    anim.save(path, writer=writer, dpi=dpi)
     plt.close(fig)
     return path
 
@@ -760,7 +766,8 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
       ``{'kernel_h': 'h_ij', 'heat_pairs': 'same_material'}`` (see docs/paper_reproduction.md).
     - ``preset``: a scheme preset for the PECM runs (:mod:`pecm_jax.presets`, e.g.
       ``'accurate'``); RKPM runs keep the paper's baseline.
-    - ``animate``: also a gif per case (runs keep ~``n_frames`` snapshots).
+    - ``animate``: also an animation per case (:func:`animate_case`; runs keep ~``n_frames``
+      snapshots): ``<case>.mp4`` where ffmpeg is on the PATH, else ``<case>.gif``.
     - ``progress``: a bar of the runs and each run's own (:func:`pecm_jax.progress.bar`: on a
       terminal), and a line per run with its size, cost and status (stderr); none with
       ``False``.
@@ -824,7 +831,8 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
             log(f"  figure for {name} failed: {type(exc).__name__}: {exc}")
         if animate:
             try:
-                files["animations"].append(animate_case(case_runs, out / f"{name}.gif"))
+                files["animations"].append(animate_case(case_runs,
+                                                        out / f"{name}{animation_suffix()}"))
             except Exception as exc:  # pragma: no cover
                 log(f"  animation for {name} failed: {type(exc).__name__}: {exc}")
     bar.close()

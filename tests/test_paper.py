@@ -2,8 +2,12 @@
 
 import csv
 import json
+import shutil
 from pathlib import Path
 
+import numpy as np
+import pytest
+from PIL import Image
 
 from pecm_jax import paper
 from pecm_jax.cli import main
@@ -66,6 +70,31 @@ def test_cli_paper_subcommand(tmp_path, capsys, monkeypatch):
     assert "paper model4 RKPM" in err and "1/1" in err and "model4/rkpm" in err
     assert "model4 RKPM: " in err and "stopped at step" in err
     assert main(["paper", "--models", "nope", "--out-dir", str(tmp_path)]) == 2
+
+
+def test_paper_animate_writes_a_gif_of_the_snapshot_times(tmp_path, monkeypatch):
+    """--animate without ffmpeg: <case>.gif through matplotlib.animation's Pillow writer, one
+    frame per snapshot time up to max_frames (40), 1000/fps ms per frame; MP4 needs ffmpeg."""
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    assert paper.animation_suffix() == ".gif"
+    assert main(["paper", "--dx", "6e-3", "--out-dir", str(tmp_path), "--models", "model2",
+                 "--methods", "pecm", "--animate", "--quiet"]) == 0
+    with Image.open(tmp_path / "model2.gif") as im:
+        assert im.n_frames == 40
+        assert abs(im.info["duration"] - 1000 / 8) <= 10     # fps 8 (GIF: whole centiseconds)
+    cr = paper.run_case("model2", "pecm", 6e-3, n_frames=40, progress=False)
+    times = len(set(cr.result.snapshots["t"].tolist()))
+    assert times > 40
+    small = paper.animate_case([cr], tmp_path / "small.gif", fps=4, max_frames=5)
+    with Image.open(small) as im:
+        assert im.n_frames == 5 and im.info["duration"] == 250
+        im.seek(4)             # the last frame: its title ("model2: t = 5e-06 s") is drawn
+        title = np.asarray(im.convert("L"))[:18, 150:390]     # above the axes, centred
+    assert (title < 128).sum() > 50
+    with pytest.raises(ValueError, match="ffmpeg"):
+        paper.animate_case([cr], tmp_path / "m.mp4")
+    with pytest.raises(ValueError, match=r"\.gif or an \.mp4"):
+        paper.animate_case([cr], tmp_path / "m.png")
 
 
 def test_notebook_runs_in_fast_mode():
