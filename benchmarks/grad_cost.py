@@ -56,7 +56,8 @@ def _case(n, steps, mode, repeats, block):
         return val
 
     if mode in ("vg", "fwd_cal"):   # traced as calibration traces it (see module docstring)
-        s.model = dataclasses.replace(s.model, unroll_stages=True, pair_loop="vmapped")
+        s = dataclasses.replace(s, model=dataclasses.replace(s.model, unroll_stages=True,
+                                                             pair_loop="vmapped"))
     lp = C.log_params(s.params)
     if mode in ("vg", "vg_run"):
         fn = jax.jit(jax.value_and_grad(loss))

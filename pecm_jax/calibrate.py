@@ -157,7 +157,8 @@ def prepare(spec: TrainScene | str, params: dict | None = None, *, block: int = 
         from .run import describe
         raise ValueError(f"calibration scene {spec.scene} (dx={dx:.4g}) does not run at the "
                          f"initial parameters: {describe(res.status)}")
-    # run() stored the capacity it needed. The loss runs without the runtime diagnostics (they
+    setup = res.setup      # with the neighbour capacity the run needed
+    # The loss runs without the runtime diagnostics (they
     # add ~40 % to the reverse-mode compile; a failed run shows as a non-finite loss or t < t_end
     # instead), with the two stages of a step traced one after the other and the window offsets
     # summed by one vmapped body (reverse mode faster and a much shorter compile than through

@@ -44,7 +44,9 @@ class SimulationError(RuntimeError):
 
 @dataclasses.dataclass
 class Result:
-    """The outcome of :func:`run`. ``clouds`` is the final (or last good) state."""
+    """The outcome of :func:`run`. ``clouds`` is the final (or last good) state; ``setup`` the
+    run's setup with the neighbour capacity the run ended with (``k_half``, ``n_extra``; the
+    caller's setup is not changed)."""
 
     setup: Any
     clouds: Clouds
@@ -234,8 +236,7 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
             "t": np.asarray([s[1] for s in snaps]), "step": np.asarray([s[2] for s in snaps])}
         for k in ("x", "v", "rho", "e", "h"):
             snapshot_dict[k] = np.stack([np.asarray(getattr(s[0], k)) for s in snaps])
-    setup.model = model
-    res = Result(setup=setup, clouds=carry.clouds, t=t, steps=steps, status=rep, wall_time=wall,
+    res = Result(setup=dataclasses.replace(setup, model=model), clouds=carry.clouds, t=t, steps=steps, status=rep, wall_time=wall,
                  compile_time=compile_time, snapshots=snapshot_dict, k_half=model.k_half,
                  n_extra=model.n_extra, reallocations=realloc)
     if rep["code"] != OK and on_error == "raise":

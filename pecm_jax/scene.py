@@ -183,9 +183,13 @@ class Scene:
         return d
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
 class Setup:
-    """A built scene: initial clouds, the run model and parameters, and layout information."""
+    """A built scene: initial clouds, the run model and parameters, and layout information.
+
+    Immutable: a changed setup is a new one (``dataclasses.replace(setup, model=...)``).
+    ``smooth`` is the exact solution of a smooth scene (:mod:`pecm_jax.smooth`), which its
+    :class:`~pecm_jax.scene.Scene` does not have; ``None`` for a Riemann problem."""
 
     scene: Scene
     clouds: Clouds
@@ -197,6 +201,7 @@ class Setup:
     n_ghost: int
     extent: tuple[float, float]
     dtype: Any
+    smooth: Any = None
 
     @property
     def n_real(self) -> int:

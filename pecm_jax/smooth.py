@@ -160,9 +160,8 @@ class SimpleWave:
         clouds = eqx.tree_at(lambda cl: (cl.v, cl.rho, cl.e, cl.m), c,
                              (sel(f["v"], c.v), sel(f["rho"], c.rho), sel(f["e"], c.e),
                               sel(f["rho"] * dxv, c.m)))
-        setup.clouds = clouds
-        setup.smooth = self        # the exact solution, for pecm_jax.sweep.exact_of
-        return setup
+        # the exact solution rides along, for pecm_jax.sweep.exact_of
+        return dataclasses.replace(setup, clouds=clouds, smooth=self)
 
 
 SMOOTH_SCENES = {

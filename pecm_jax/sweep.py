@@ -37,7 +37,6 @@ figure. ``pecm-jax order SCENE --dx 2e-3 1e-3 5e-4 2.5e-4`` does both (``docs/or
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import json
 import math
@@ -278,8 +277,8 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
             rep = {"code": -1, "name": f"step limit {limit} reached at t = {ti:.6g} < t_end",
                    "step": si, "time": ti, "cloud": -1, "quantity": "dt", "value": 0.0,
                    "method": s.model.opts.method}
-        msetup = copy.copy(s)      # keeps extra attributes (e.g. a smooth scene's exact solution)
-        msetup.model = dataclasses.replace(s.model, k_half=model.k_half, n_extra=model.n_extra)
+        msetup = dataclasses.replace(s, model=dataclasses.replace(
+            s.model, k_half=model.k_half, n_extra=model.n_extra))
         results.append(Result(setup=msetup, clouds=cl, t=ti, steps=si, status=rep,
                               wall_time=wall, compile_time=compile_time, k_half=model.k_half))
     return SweepResult(results=results, wall_time=wall, compile_time=compile_time,

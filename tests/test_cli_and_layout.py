@@ -1,5 +1,6 @@
 """CLI, output files, scene layout, padding and the n_c = 1 correction."""
 
+import dataclasses
 import json
 
 import jax.numpy as jnp
@@ -68,8 +69,7 @@ def test_equal_mass_spacing():
 def test_padding_clouds_take_no_part():
     s = pj.build(pj.load_scene("model1"), "pecm", dx=4e-3)
     ref = pj.run(s)
-    padded = pj.build(pj.load_scene("model1"), "pecm", dx=4e-3)
-    padded.clouds = padded.clouds.pad_to(s.clouds.n + 9)
+    padded = dataclasses.replace(s, clouds=s.clouds.pad_to(s.clouds.n + 9))
     res = pj.run(padded)
     n = s.clouds.n
     np.testing.assert_allclose(np.asarray(res.clouds.rho)[:n], np.asarray(ref.clouds.rho),

@@ -1,5 +1,6 @@
 """Core solver: paper-model physics, consistency, determinism, and the failure paths."""
 
+import copy
 import dataclasses
 import importlib
 
@@ -154,6 +155,25 @@ def test_neighbour_overflow_reallocates_or_raises(monkeypatch):
     monkeypatch.setattr(run_module, "MAX_EXTRA", 64)
     with pytest.raises(pj.SimulationError, match="memory bound of 64"):
         pj.run(pj.build(pj.load_scene("model3"), "rkpm", dx=2e-3))
+
+
+def test_run_leaves_the_setup_as_it_was_and_setups_are_frozen():
+    """run() returns the capacity it grew to on the Result (and its setup), never on the
+    caller's Setup, which cannot be changed in place."""
+    s = pj.build(pj.load_scene("model3"), "rkpm", dx=2e-3)
+    before = copy.copy(s)
+    n_extra = s.model.n_extra
+    res = pj.run(s)
+    assert res.reallocations >= 1 and res.n_extra > n_extra       # the capacity did grow
+    for f in dataclasses.fields(s):
+        assert getattr(s, f.name) is getattr(before, f.name), f.name
+    assert s.model.n_extra == n_extra
+    assert res.setup.model.n_extra == res.n_extra and res.setup.model.k_half == res.k_half
+    assert res.setup.clouds is s.clouds and res.setup.scene is s.scene
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.model = res.setup.model
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.smooth = None
 
 
 def test_kernel_normalised_and_gradient_consistent():

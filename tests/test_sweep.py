@@ -139,8 +139,8 @@ _MULTIPROCESS_SCRIPT = textwrap.dedent("""
     # 3 members on 2 processes x 2 devices; no room for the extra pairs of a window of 2 at
     # the start, on purpose (the batch must reallocate)
     setups = resolution_setups(sc, "pecm", [4e-3, 3e-3, 2e-3], k_half=2)
-    for s in setups:
-        s.model = dataclasses.replace(s.model, n_extra=0)
+    setups = [dataclasses.replace(s, model=dataclasses.replace(s.model, n_extra=0))
+              for s in setups]
     a = sweep(setups, progress=False, allocate=False)
     rep = {"pid": pid, "processes": jax.process_count(), "devices": len(jax.devices()),
            "local": jax.local_device_count(), "n_devices": a.n_devices, "ok": a.ok,
