@@ -7,7 +7,7 @@ table, the settings to pick per error budget) and ``docs/figures/pareto_speed_ac
     python benchmarks/speed_accuracy.py --quick    # 2 ΔX, one scene: a smoke run
     python benchmarks/speed_accuracy.py --resume   # continue an interrupted run
 
-Each run goes through the driver (:func:`pecm_jax.run.run`): wall time excludes the compile,
+Each run goes through the driver (:func:`pecm_jax.driver.run`): wall time excludes the compile,
 which is reported separately (a compile is shared by the runs of one padded size, method,
 precision and n_c: τ is an array parameter). The wall time is the minimum of ``--repeats``
 calls (one call for runs over 5 s); a run is cut (and marked stopped) at 10 × its initial-step estimate. The error is the normalised L1 error (:func:`pecm_jax.metrics.errors_against`,
@@ -37,7 +37,7 @@ import numpy as np
 
 import pecm_jax as pj
 from pecm_jax.metrics import errors_against
-from pecm_jax.run import describe, estimate_steps
+from pecm_jax.driver import describe, estimate_steps
 
 ROOT = Path(__file__).resolve().parents[1]
 DX = {"model1": [2e-3, 1e-3, 5e-4, 2.5e-4], "sod": [2e-2, 1e-2, 5e-3, 2.5e-3]}

@@ -1,5 +1,5 @@
 """Throughput of a batched sweep (one vmapped program, :func:`pecm_jax.sweep.sweep`) against the
-same 8 members run as separate calls (:func:`pecm_jax.run.run`), compile excluded (reported
+same 8 members run as separate calls (:func:`pecm_jax.driver.run`), compile excluded (reported
 separately). Prints a Markdown table.
 
     python benchmarks/sweep_throughput.py [--dx 1e-3] [--repeats 2] [--scene model1]

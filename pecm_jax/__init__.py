@@ -18,7 +18,7 @@ from .integrate import Model, Status, simulate, step  # noqa: E402
 from .kernels import CubicSpline, get_kernel  # noqa: E402
 from .materials import Material  # noqa: E402
 from .neighbours import Capacity, Pairs, allocate, capacity_for, find_pairs  # noqa: E402
-from .run import Result, SimulationError, run  # noqa: E402
+from .driver import Result, SimulationError, run  # noqa: E402
 from .scene import District, Scene, SceneError, Setup, build, list_scenes, load_scene  # noqa: E402
 from .engine import rates  # noqa: E402
 from .scheme import TABLE_III, Options, Params  # noqa: E402

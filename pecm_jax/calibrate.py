@@ -146,7 +146,7 @@ def prepare(spec: TrainScene | str, params: dict | None = None, *, block: int = 
             margin: float = 1.25, check: bool = True) -> Prepared:
     """Build ``spec``, run it once at ``params`` (to size the step count and the neighbour
     capacity) and fix the loss normalisers."""
-    from .run import run
+    from .driver import run
     from .scene import build
     spec = parse_scene(spec)
     sc, dx, label = resolve(spec)
@@ -154,7 +154,7 @@ def prepare(spec: TrainScene | str, params: dict | None = None, *, block: int = 
                   options=dict(spec.options) or None, preset=spec.preset)
     res = run(setup, progress=False, on_error="return")
     if not res.ok:
-        from .run import describe
+        from .driver import describe
         raise ValueError(f"calibration scene {spec.scene} (dx={dx:.4g}) does not run at the "
                          f"initial parameters: {describe(res.status)}")
     setup = res.setup      # with the neighbour capacity the run needed
@@ -456,8 +456,8 @@ def evaluate(scenes, params: dict | None = None, *, smooth: float = 1e-4,
     """Run each scene (plain driver, no gradient) at ``params`` and return one row per scene:
     the smooth loss (as in training), the normalised L1 error per field (all clouds), ρ's
     unnormalised L1 (Σ b_i |ρ_i − ρ_exact|) and the status (and the
-    :class:`~pecm_jax.run.Result` under ``'result'`` with ``keep_results``)."""
-    from .run import describe, run
+    :class:`~pecm_jax.driver.Result` under ``'result'`` with ``keep_results``)."""
+    from .driver import describe, run
     from .scene import build
     rows = []
     for s in scenes:

@@ -31,7 +31,7 @@ def _add_preset_arg(parser):
 
 def _cmd_run(args):
     from .io import read_json_table, save_result
-    from .run import describe, run
+    from .driver import describe, run
     from .scene import build, load_scene
     sc = load_scene(args.scene)
     setup = build(sc, args.method, dx=args.dx, t_end=args.t_end, precision=args.precision,

@@ -104,7 +104,7 @@ CASES = {
 
 @dataclass
 class CaseRun:
-    """One case × method: the setup, the :class:`~pecm_jax.run.Result`, errors, diagnostics."""
+    """One case × method: the setup, the :class:`~pecm_jax.driver.Result`, errors, diagnostics."""
 
     case: Case
     method: str
@@ -291,9 +291,9 @@ def run_case(case: Case | str, method: str, dx: float = REFERENCE_DX, *, params:
              preset: str | None = None) -> CaseRun:
     """Build and run one case with ``method``; never raises for a run that breaks down.
 
-    When a run stops, :func:`pecm_jax.run.run` returns the state just before the refused step.
+    When a run stops, :func:`pecm_jax.driver.run` returns the state just before the refused step.
     """
-    from .run import estimate_steps, run
+    from .driver import estimate_steps, run
     case = CASES[case] if isinstance(case, str) else case
     cr = CaseRun(case=case, method=method, dx=dx)
     try:

@@ -20,7 +20,7 @@ def _log_panel(values) -> bool:
 
 
 def plot_results(results, path=None, title=None, exact=True, labels=None, n_exact=2000):
-    """One four-panel figure for one or more :class:`~pecm_jax.run.Result` of the same scene
+    """One four-panel figure for one or more :class:`~pecm_jax.driver.Result` of the same scene
     (e.g. PECM and RKPM overlaid). Returns the matplotlib figure (and saves it to ``path``)."""
     import matplotlib
     matplotlib.use("Agg", force=False)

@@ -218,7 +218,7 @@ def run_one(setup, max_steps: int, chunk_steps: int = 100, block: int = 25,
     With the diagnostics off (``setup.model.check`` False) a chunk that ends in a
     :func:`silent_state` ends the run there (nothing would refuse it; a NaN time never reaches
     t_end). Returns (clouds, t, steps, status report)."""
-    from .run import _CHUNK, initial_capacity, reallocate, status_report
+    from .driver import _CHUNK, initial_capacity, reallocate, status_report
     model, params = initial_capacity(setup.model, setup.clouds), setup.params
     n_blocks = max(1, chunk_steps // block)
     carry = init_carry(setup.clouds)
@@ -251,7 +251,7 @@ def run_setup(case: Case, setup, *, step_factor: int = 20, bound: float = BOUND,
     """Run the built ``setup`` of ``case`` (:func:`run_one`) and classify it (:class:`Outcome`).
     A run that has not reached t_end after ``step_factor`` × its initial-step estimate is
     stopped (step limit)."""
-    from .run import estimate_steps
+    from .driver import estimate_steps
     cap = step_factor * estimate_steps(setup) + 100
     tc = time.perf_counter()
     clouds, t, steps, rep = run_one(setup, cap, chunk_steps=chunk_steps,

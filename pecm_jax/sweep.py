@@ -7,7 +7,7 @@ vmapped over the batch axis and jitted once. Every member computes its own Δt f
 and is frozen once it reaches its own t_end (or is refused a step), so one shared scan serves
 members of different step counts; the driver loops over chunks until every member is done.
 Neighbour overflow in any member doubles the (shared, static) capacity ``k_half`` and reruns the
-chunk, as :func:`pecm_jax.run.run` does: pairs are never dropped.
+chunk, as :func:`pecm_jax.driver.run` does: pairs are never dropped.
 
 The cost of batching: the members run in lock-step, so each chunk costs as much as the largest
 member times the longest run (a coarse member does frozen no-op steps while a fine one is still
@@ -53,7 +53,7 @@ from .integrate import OK, OVERFLOW, advance, init_carry
 from .metrics import FIELDS, errors
 from .progress import BY_FRACTION, move_to
 from .progress import bar as progress_bar
-from .run import Result, estimate_steps, initial_capacity, status_report
+from .driver import Result, estimate_steps, initial_capacity, status_report
 
 __all__ = ["sweep", "SweepResult", "init_distributed", "stack_setups", "resolution_setups", "member_errors",
            "observed_order", "plot_order", "order_table", "add_cli"]
@@ -61,7 +61,7 @@ __all__ = ["sweep", "SweepResult", "init_distributed", "stack_setups", "resoluti
 
 @dataclasses.dataclass
 class SweepResult:
-    """Per-member :class:`~pecm_jax.run.Result` (unpadded), and the batch's costs.
+    """Per-member :class:`~pecm_jax.driver.Result` (unpadded), and the batch's costs.
 
     ``wall_time`` (s, compile excluded) and ``compile_time`` are for the whole batch;
     ``steps_run`` is the number of lock-step steps the batch executed; ``n_devices`` the devices
@@ -199,7 +199,7 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
 
     The members must share the scheme options (method, n_c, …), ``check`` and the precision;
     they may differ in cloud count, ΔX, t_end, materials and scheme parameters. Returns a
-    :class:`SweepResult` whose ``results[i]`` is member i's :class:`~pecm_jax.run.Result` with its
+    :class:`SweepResult` whose ``results[i]`` is member i's :class:`~pecm_jax.driver.Result` with its
     own clouds (the batch padding removed), t, steps and status (a refused step is reported
     there, as with ``run(..., on_error='return')``; ``.ok`` says whether it finished).
 

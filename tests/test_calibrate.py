@@ -79,7 +79,7 @@ def test_unrolled_columns_give_the_same_gradient_in_both_modes(small):
 def test_loss_is_the_smoothed_normalised_l1_error(small):
     """The loss equals the mean normalised L1 error of the metrics to within the smoothing."""
     from pecm_jax.metrics import errors_against
-    from pecm_jax.run import run
+    from pecm_jax.driver import run
     prep = small
     res = run(prep.setup, progress=False)
     c = res.clouds

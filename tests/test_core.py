@@ -3,6 +3,7 @@
 import copy
 import dataclasses
 import importlib
+import importlib.machinery
 
 import jax
 import jax.numpy as jnp
@@ -134,7 +135,7 @@ def test_float32_run_close_to_float64():
 
 
 def test_neighbour_overflow_reallocates_or_raises(monkeypatch):
-    run_module = importlib.import_module("pecm_jax.run")   # the module (pj.run is the function)
+    run_module = importlib.import_module("pecm_jax.driver")
     sc = pj.load_scene("model1")
     ref = pj.run(pj.build(sc, "pecm", dx=2e-3))
     # A window of one slot: every other pair goes to the extra list; the same result up to the
@@ -155,6 +156,16 @@ def test_neighbour_overflow_reallocates_or_raises(monkeypatch):
     monkeypatch.setattr(run_module, "MAX_EXTRA", 64)
     with pytest.raises(pj.SimulationError, match="memory bound of 64"):
         pj.run(pj.build(pj.load_scene("model3"), "rkpm", dx=2e-3))
+
+
+def test_the_driver_module_is_not_shadowed_by_the_run_function():
+    """pecm_jax.run is the function; its module is pecm_jax.driver, and no module pecm_jax.run
+    exists that the package attribute would hide."""
+    drv = importlib.import_module("pecm_jax.driver")
+    assert pj.run is drv.run and pj.run.__module__ == "pecm_jax.driver"
+    # searched in the package's own directory (an editable install's finder may look elsewhere)
+    assert importlib.machinery.PathFinder.find_spec("pecm_jax.run", pj.__path__) is None
+    assert importlib.machinery.PathFinder.find_spec("pecm_jax.driver", pj.__path__) is not None
 
 
 def test_run_leaves_the_setup_as_it_was_and_setups_are_frozen():

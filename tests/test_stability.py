@@ -20,7 +20,7 @@ import pecm_jax as pj
 from conftest import fake_terminal
 from pecm_jax import integrate as I
 from pecm_jax import stress as S
-from pecm_jax.run import _CHUNK, status_report
+from pecm_jax.driver import _CHUNK, status_report
 
 N_TEST = 30          # clouds per district in these tests: 2 x (30 + 4) = 68 slots, padded to 128
 

@@ -15,7 +15,7 @@ import pytest
 
 import pecm_jax  # noqa: F401  (float64)
 from conftest import fake_terminal, run_notebook
-from pecm_jax.run import run
+from pecm_jax.driver import run
 from pecm_jax.scene import SceneError, build, load_scene
 from pecm_jax.smooth import SimpleWave
 from pecm_jax.sweep import member_errors, observed_order, resolution_setups, stack_setups, sweep

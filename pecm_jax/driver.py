@@ -1,6 +1,6 @@
 """The driver: chunked jitted runs with a progress bar, overflow reallocation, snapshots, status.
 
-:func:`run` advances a :class:`~pecm_jax.scene.Setup` to t_end in chunks of jitted
+The package exports its :func:`run` as ``pecm_jax.run``. :func:`run` advances a :class:`~pecm_jax.scene.Setup` to t_end in chunks of jitted
 ``lax.scan`` blocks (:func:`pecm_jax.integrate.advance`). Before the first chunk it allocates
 room for the extra pairs of the initial state (:func:`pecm_jax.neighbours.allocate`). Between
 chunks it advances the progress bar and reads the status: on neighbour overflow it grows the
