@@ -46,10 +46,10 @@ def _case(n, steps, mode, repeats, block):
     s = pj.build(sc, "pecm", dx=0.1 / n, t_end=1.0, check=False)
     sol = s.scene.exact()
     length = float(jnp.sum(jnp.where(s.clouds.real, s.clouds.b, 0.0)))
-    scales = C._field_scales(sol, s.extent, 1e-6)
+    scales = C.field_scales(sol, s.extent, 1e-6)
 
     def loss(logp):
-        prm = C._params_from_log(s.params, logp)
+        prm = C.params_from_log(s.params, logp)
         c = pj.simulate(s.clouds, s.model, prm, steps, block)
         val, _ = C.final_state_loss(c.clouds, s.model.mats, sol, jnp.maximum(c.t, 1e-12),
                                     scales, length)

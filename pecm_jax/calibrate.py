@@ -59,6 +59,7 @@ from .scheme import Params, eos
 
 __all__ = ["DEFAULT_NAMES", "OPTIONAL_NAMES", "TrainScene", "Prepared", "CalibrationResult",
            "prepare", "final_state_loss", "make_loss", "compile_value_and_grad", "log_params",
+           "params_from_log", "field_scales", "with_options",
            "calibrate", "evaluate", "parse_scene", "resolve", "default_spacing",
            "save_params", "load_params", "add_cli"]
 
@@ -130,7 +131,9 @@ class Prepared:
     label: str
 
 
-def _field_scales(solution, extent, t, n: int = 4001) -> dict:
+def field_scales(solution, extent, t, n: int = 4001) -> dict:
+    """The loss normalisers s_f: the largest finite |f_exact| of ρ, v, p, e at time ``t`` on
+    ``n`` points of ``extent`` (1 for a field that is zero or nowhere finite there)."""
     x = np.linspace(extent[0], extent[1], n)
     ex = solution.sample(x, t)
     out = {}
@@ -168,7 +171,7 @@ def prepare(spec: TrainScene | str, params: dict | None = None, *, block: int = 
     real = np.asarray(setup.clouds.real)
     length = float(np.sum(np.asarray(setup.clouds.b)[real]))
     sol = setup.scene.exact()
-    scales = _field_scales(sol, setup.extent, setup.scene.t_end)
+    scales = field_scales(sol, setup.extent, setup.scene.t_end)
     return Prepared(spec=spec, setup=setup, model=model, n_steps=n_steps, block=block,
                     solution=sol, scales=scales, length=length, label=label)
 
@@ -197,7 +200,8 @@ def final_state_loss(clouds, mats, solution, t, scales: dict, length: float, *,
     return loss, per
 
 
-def _params_from_log(base: Params, logp: dict) -> Params:
+def params_from_log(base: Params, logp: dict) -> Params:
+    """``base`` with each parameter of ``logp`` (name → log value) set to exp(value)."""
     return dataclasses.replace(base, **{k: jnp.exp(v) for k, v in logp.items()})
 
 
@@ -210,7 +214,7 @@ def make_loss(prep: Prepared, base: Params | None = None, *, smooth: float = 1e-
     mats, t_end = prep.model.mats, prep.model.t_end
 
     def f(logp):
-        prm = _params_from_log(base, logp)
+        prm = params_from_log(base, logp)
         carry = simulate(prep.setup.clouds, prep.model, prm, prep.n_steps, prep.block)
         loss, per = final_state_loss(carry.clouds, mats, prep.solution, t_end, prep.scales,
                                      prep.length, smooth=smooth, fields=fields)
@@ -335,7 +339,7 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
         raise ValueError("no parameters to calibrate")
     if steps < 0:
         raise ValueError(f"steps must be >= 0, got {steps}")
-    specs = [_with_options(parse_scene(s), options, preset) for s in scenes]
+    specs = [with_options(parse_scene(s), options, preset) for s in scenes]
     if not specs:
         raise ValueError("give at least one scene to calibrate on")
     init = dict(init or {})
@@ -439,7 +443,7 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
                   "options": dict(options or {}), "preset": preset})
 
 
-def _with_options(spec: TrainScene, options: dict | None, preset: str | None = None
+def with_options(spec: TrainScene, options: dict | None, preset: str | None = None
                   ) -> TrainScene:
     """``spec`` with the scheme ``options`` merged over its own (and ``preset``, if given)."""
     if preset is not None:
@@ -461,14 +465,14 @@ def evaluate(scenes, params: dict | None = None, *, smooth: float = 1e-4,
     from .scene import build
     rows = []
     for s in scenes:
-        spec = _with_options(parse_scene(s), options, preset)
+        spec = with_options(parse_scene(s), options, preset)
         sc, dx, label = resolve(spec)
         setup = build(sc, spec.method, dx=dx, t_end=spec.t_end, params=params,
                       options=dict(spec.options) or None, preset=spec.preset)
         length = float(np.sum(np.asarray(setup.clouds.b)[np.asarray(setup.clouds.real)]))
         res = run(setup, progress=progress, on_error="return")
         sol = setup.scene.exact()
-        scales = _field_scales(sol, setup.extent, setup.scene.t_end)
+        scales = field_scales(sol, setup.extent, setup.scene.t_end)
         t = jnp.asarray(res.t, setup.dtype)
         loss, per = final_state_loss(res.clouds, setup.model.mats, sol, t, scales, length,
                                      smooth=smooth)

@@ -31,7 +31,8 @@ from .progress import bar as progress_bar
 from .scheme import eos
 from .state import Clouds
 
-__all__ = ["run", "Result", "SimulationError", "estimate_steps"]
+__all__ = ["run", "Result", "SimulationError", "estimate_steps", "advance_chunk",
+           "initial_capacity", "reallocate", "overflow_text", "status_report", "describe"]
 
 
 class SimulationError(RuntimeError):
@@ -80,7 +81,10 @@ def _chunk_fn():
     return jax.jit(f, static_argnames=("n_blocks", "block", "save"))
 
 
-_CHUNK = _chunk_fn()
+advance_chunk = _chunk_fn()
+"""The driver's chunk, jitted: ``advance_chunk(carry, model, params, n_blocks, block, save)``
+is :func:`pecm_jax.integrate.advance` (``n_blocks`` scan blocks of ``block`` steps; with
+``save``, the state after every block), compiled once per shape and static arguments."""
 
 
 def estimate_steps(setup) -> int:
@@ -115,6 +119,9 @@ def overflow_text(model, rep, realloc) -> str:
 
 
 def status_report(status, clouds: Clouds | None = None, method: str = "") -> dict:
+    """A :class:`~pecm_jax.integrate.Status` as a dict: ``code`` and ``name``, and for a refused
+    step where, when and why (step, time, cloud, quantity, value; with ``clouds`` the cloud's
+    district and x; ``method`` if given)."""
     code = int(status.code)
     rep = {"code": code, "name": STATUS_NAMES.get(code, "?")}
     if code != OK:
@@ -131,6 +138,7 @@ def status_report(status, clouds: Clouds | None = None, method: str = "") -> dic
 
 
 def describe(rep: dict) -> str:
+    """One line of a :func:`status_report`: ``'ok'``, or where, when and why the run stopped."""
     if rep["code"] == OK:
         return "ok"
     s = f"{rep.get('method', '').upper()} run stopped at step {rep['step']} (t = {rep['time']:.6g} s): {rep['name']}"
@@ -193,7 +201,7 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
         key = (model.k_half, model.n_extra, n_blocks, block, bool(snapshot_every))
         if key not in compiled:
             tc = time.perf_counter()
-            compiled[key] = _CHUNK.lower(carry, model, params, n_blocks, block,
+            compiled[key] = advance_chunk.lower(carry, model, params, n_blocks, block,
                                          bool(snapshot_every)).compile()
             compile_time += time.perf_counter() - tc
         new, out = compiled[key](carry, model, params)

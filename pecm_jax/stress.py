@@ -218,14 +218,14 @@ def run_one(setup, max_steps: int, chunk_steps: int = 100, block: int = 25,
     With the diagnostics off (``setup.model.check`` False) a chunk that ends in a
     :func:`silent_state` ends the run there (nothing would refuse it; a NaN time never reaches
     t_end). Returns (clouds, t, steps, status report)."""
-    from .driver import _CHUNK, initial_capacity, reallocate, status_report
+    from .driver import advance_chunk, initial_capacity, reallocate, status_report
     model, params = initial_capacity(setup.model, setup.clouds), setup.params
     n_blocks = max(1, chunk_steps // block)
     carry = init_carry(setup.clouds)
     t_end = float(model.t_end)
     realloc = 0
     while True:
-        new, _ = _CHUNK(carry, model, params, n_blocks, block, False)
+        new, _ = advance_chunk(carry, model, params, n_blocks, block, False)
         code = int(new.status.code)
         silent = not model.check and silent_state(new.clouds, float(new.t))
         grown = reallocate(model, new.status) if code == OVERFLOW and not silent else None

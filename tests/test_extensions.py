@@ -104,7 +104,7 @@ def test_calibration_scenes_carry_the_options():
     from pecm_jax import calibrate as cal
     rows = cal.evaluate(["model2@0.004"], options=EXT, keep_results=True)
     assert rows[0]["ok"] and rows[0]["loss"] < 1e-10
-    spec = cal._with_options(cal.parse_scene("model2@0.004"), EXT)
+    spec = cal.with_options(cal.parse_scene("model2@0.004"), EXT)
     assert dict(spec.options) == EXT
 
 

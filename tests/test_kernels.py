@@ -9,7 +9,7 @@ import pytest
 
 import pecm_jax as pj
 from pecm_jax.kernels import KERNELS, CubicSpline, WendlandC2, get_kernel
-from pecm_jax.paper import _errors
+from pecm_jax.sweep import member_errors
 
 ALL = [CubicSpline(), WendlandC2()]
 
@@ -75,6 +75,6 @@ def test_model1_with_wendland_close_to_cubic():
     for kern in ("cubic_spline", "wendland_c2"):
         r = pj.run(pj.build(sc, "pecm", options={"kernel": kern}), progress=False)
         assert r.ok
-        errs[kern] = _errors(r)["rho"]["all"]["L1_norm"]
+        errs[kern] = member_errors(r)["rho"]["all"]["L1_norm"]
     assert errs["wendland_c2"] <= 1.5 * errs["cubic_spline"]
     assert errs["wendland_c2"] < 0.05

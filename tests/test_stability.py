@@ -20,7 +20,7 @@ import pecm_jax as pj
 from conftest import fake_terminal
 from pecm_jax import integrate as I
 from pecm_jax import stress as S
-from pecm_jax.driver import _CHUNK, status_report
+from pecm_jax.driver import advance_chunk, status_report
 
 N_TEST = 30          # clouds per district in these tests: 2 x (30 + 4) = 68 slots, padded to 128
 
@@ -36,8 +36,8 @@ def uniform():
 
 
 def _chunk(carry, model, params):
-    """One jitted chunk of 100 steps, the program the stress runs use (run._CHUNK)."""
-    return _CHUNK(carry, model, params, 4, 25, False)[0]
+    """One jitted chunk of 100 steps, the program the stress runs use (driver.advance_chunk)."""
+    return advance_chunk(carry, model, params, 4, 25, False)[0]
 
 
 def _fields(c):

@@ -1,0 +1,59 @@
+"""The public API: nothing outside the package (tests, benchmarks, notebooks, docs/scripts)
+uses a private name of pecm_jax."""
+
+import ast
+import json
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+OUTSIDE = ("tests", "benchmarks", "notebooks", "docs/scripts")
+
+
+def _sources():
+    for d in OUTSIDE:
+        for path in sorted((ROOT / d).rglob("*.py")):
+            yield path, path.read_text()
+        for path in sorted((ROOT / d).rglob("*.ipynb")):
+            nb = json.loads(path.read_text())
+            code = ("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "code")
+            yield path, "\n".join(line for block in code for line in block.splitlines()
+                                  if not line.lstrip().startswith(("%", "!")))
+
+
+def private_uses(tree) -> list:
+    """(line, text) of every private pecm_jax name used in a module's syntax tree: imported
+    (``from pecm_jax.x import _y``) or read as an attribute of an imported pecm_jax module
+    (``m._y``, ``pecm_jax.x._y``)."""
+    aliases, out = set(), []
+    is_private = lambda n: n.startswith("_") and not n.startswith("__")
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("pecm_jax"):
+            for a in node.names:
+                if is_private(a.name):
+                    out.append((node.lineno, f"from {node.module} import {a.name}"))
+                aliases.add(a.asname or a.name)
+        elif isinstance(node, ast.Import):
+            aliases.update(a.asname or a.name.split(".")[0] for a in node.names
+                           if a.name.startswith("pecm_jax"))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and is_private(node.attr):
+            base = node.value
+            while isinstance(base, ast.Attribute):
+                base = base.value
+            if isinstance(base, ast.Name) and base.id in aliases:
+                out.append((node.lineno, ast.unparse(node)))
+    return out
+
+
+def test_the_private_use_finder_finds_both_kinds():
+    src = ("import pecm_jax.calibrate as C\nfrom pecm_jax.paper import _errors, run_case\n"
+           "from pecm_jax import driver\nC._field_scales(1)\ndriver.advance_chunk\n"
+           "driver.run.__module__\n")
+    assert private_uses(ast.parse(src)) == [(2, "from pecm_jax.paper import _errors"),
+                                            (4, "C._field_scales")]
+
+
+def test_nothing_outside_the_package_uses_a_private_name_of_pecm_jax():
+    found = [f"{path.relative_to(ROOT)}:{line}: {text}" for path, src in _sources()
+             for line, text in private_uses(ast.parse(src))]
+    assert found == []
