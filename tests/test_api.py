@@ -1,12 +1,43 @@
-"""The public API: nothing outside the package (tests, benchmarks, notebooks, docs/scripts)
-uses a private name of pecm_jax."""
+"""The public API: pecm_jax.__all__ is complete and hides no module, and nothing outside the
+package (tests, benchmarks, notebooks, docs/scripts) uses a private name of pecm_jax."""
 
 import ast
+import importlib
 import json
+import pkgutil
+import types
 from pathlib import Path
+
+import pecm_jax as pj
 
 ROOT = Path(__file__).resolve().parents[1]
 OUTSIDE = ("tests", "benchmarks", "notebooks", "docs/scripts")
+
+
+def test_all_lists_every_public_name_of_the_package_and_nothing_else():
+    assert len(pj.__all__) == len(set(pj.__all__))
+    public = {n for n in dir(pj) if not n.startswith("_")
+              and not isinstance(getattr(pj, n), types.ModuleType)}
+    assert public == set(pj.__all__)
+    star: dict = {}
+    exec("from pecm_jax import *", star)
+    assert set(star) - {"__builtins__"} == set(pj.__all__)
+    for name in pj.__all__:                       # each is the object of its own module
+        obj = getattr(pj, name)
+        home = getattr(obj, "__module__", None)
+        if isinstance(home, str) and home.startswith("pecm_jax."):
+            assert getattr(importlib.import_module(home), name) is obj, name
+
+
+def test_no_exported_name_hides_a_module():
+    """``pecm_jax.X`` must stay the module X for every module (``pecm_jax.run`` is the
+    function because the driver module is ``pecm_jax.driver``)."""
+    modules = {m.name for m in pkgutil.iter_modules(pj.__path__)}
+    assert "driver" in modules and "run" not in modules
+    assert not modules & set(pj.__all__)
+    for m in modules - {"__main__"}:
+        importlib.import_module(f"pecm_jax.{m}")
+        assert isinstance(getattr(pj, m), types.ModuleType), m
 
 
 def _sources():
