@@ -5,6 +5,7 @@ import ast
 import importlib
 import json
 import pkgutil
+import re
 import types
 from pathlib import Path
 
@@ -88,3 +89,26 @@ def test_nothing_outside_the_package_uses_a_private_name_of_pecm_jax():
     found = [f"{path.relative_to(ROOT)}:{line}: {text}" for path, src in _sources()
              for line, text in private_uses(ast.parse(src))]
     assert found == []
+
+
+def documented_functions(markdown: str) -> list:
+    """The backticked names of the function column of the equation table in
+    docs/interpretation.md: ``module.name`` (a pecm_jax module) or a bare name of
+    :mod:`pecm_jax.scheme`."""
+    names = []
+    for line in markdown.splitlines():
+        cells = [c.strip() for c in line.split("|")]
+        if len(cells) > 3 and cells[1] not in ("equation", "---"):
+            names += re.findall(r"`([A-Za-z_][\w.]*)`", cells[2])
+    return names
+
+
+def test_the_interpretation_page_names_functions_that_exist():
+    names = documented_functions((ROOT / "docs" / "interpretation.md").read_text())
+    assert {"rkpm_rate_terms", "engine.rates", "pecm.PECM"} <= set(names)
+    missing = []
+    for name in names:
+        mod, _, attr = name.rpartition(".")
+        if not hasattr(importlib.import_module(f"pecm_jax.{mod or 'scheme'}"), attr):
+            missing.append(name)
+    assert missing == []
