@@ -307,10 +307,7 @@ def resolution_setups(scene, method: str, dxs: Sequence[float], **build_kw):
 
 def exact_of(setup):
     """The exact solution of a setup's scene: an object with ``.sample(x, t)``."""
-    smooth = getattr(setup, "smooth", None)
-    if smooth is not None:
-        return smooth
-    return setup.scene.exact()
+    return setup.smooth if setup.smooth is not None else setup.scene.exact()
 
 
 def member_errors(result: Result, exact=None) -> dict:
