@@ -53,11 +53,13 @@ import numpy as np
 
 from .integrate import Model, simulate
 from .metrics import FIELDS, errors_against
-from .run import _Bar as _RunBar
+from .progress import bar as progress_bar
+from .progress import move_to
 from .scheme import Params, eos
 
 __all__ = ["DEFAULT_NAMES", "OPTIONAL_NAMES", "TrainScene", "Prepared", "CalibrationResult",
            "prepare", "final_state_loss", "make_loss", "compile_value_and_grad", "log_params",
+           "params_from_log", "field_scales", "with_options",
            "calibrate", "evaluate", "parse_scene", "resolve", "default_spacing",
            "save_params", "load_params", "add_cli"]
 
@@ -129,7 +131,9 @@ class Prepared:
     label: str
 
 
-def _field_scales(solution, extent, t, n: int = 4001) -> dict:
+def field_scales(solution, extent, t, n: int = 4001) -> dict:
+    """The loss normalisers s_f: the largest finite |f_exact| of ρ, v, p, e at time ``t`` on
+    ``n`` points of ``extent`` (1 for a field that is zero or nowhere finite there)."""
     x = np.linspace(extent[0], extent[1], n)
     ex = solution.sample(x, t)
     out = {}
@@ -145,7 +149,7 @@ def prepare(spec: TrainScene | str, params: dict | None = None, *, block: int = 
             margin: float = 1.25, check: bool = True) -> Prepared:
     """Build ``spec``, run it once at ``params`` (to size the step count and the neighbour
     capacity) and fix the loss normalisers."""
-    from .run import run
+    from .driver import run
     from .scene import build
     spec = parse_scene(spec)
     sc, dx, label = resolve(spec)
@@ -153,10 +157,11 @@ def prepare(spec: TrainScene | str, params: dict | None = None, *, block: int = 
                   options=dict(spec.options) or None, preset=spec.preset)
     res = run(setup, progress=False, on_error="return")
     if not res.ok:
-        from .run import describe
+        from .driver import describe
         raise ValueError(f"calibration scene {spec.scene} (dx={dx:.4g}) does not run at the "
                          f"initial parameters: {describe(res.status)}")
-    # run() stored the capacity it needed. The loss runs without the runtime diagnostics (they
+    setup = res.setup      # with the neighbour capacity the run needed
+    # The loss runs without the runtime diagnostics (they
     # add ~40 % to the reverse-mode compile; a failed run shows as a non-finite loss or t < t_end
     # instead), with the two stages of a step traced one after the other and the window offsets
     # summed by one vmapped body (reverse mode faster and a much shorter compile than through
@@ -166,7 +171,7 @@ def prepare(spec: TrainScene | str, params: dict | None = None, *, block: int = 
     real = np.asarray(setup.clouds.real)
     length = float(np.sum(np.asarray(setup.clouds.b)[real]))
     sol = setup.scene.exact()
-    scales = _field_scales(sol, setup.extent, setup.scene.t_end)
+    scales = field_scales(sol, setup.extent, setup.scene.t_end)
     return Prepared(spec=spec, setup=setup, model=model, n_steps=n_steps, block=block,
                     solution=sol, scales=scales, length=length, label=label)
 
@@ -195,7 +200,8 @@ def final_state_loss(clouds, mats, solution, t, scales: dict, length: float, *,
     return loss, per
 
 
-def _params_from_log(base: Params, logp: dict) -> Params:
+def params_from_log(base: Params, logp: dict) -> Params:
+    """``base`` with each parameter of ``logp`` (name → log value) set to exp(value)."""
     return dataclasses.replace(base, **{k: jnp.exp(v) for k, v in logp.items()})
 
 
@@ -208,7 +214,7 @@ def make_loss(prep: Prepared, base: Params | None = None, *, smooth: float = 1e-
     mats, t_end = prep.model.mats, prep.model.t_end
 
     def f(logp):
-        prm = _params_from_log(base, logp)
+        prm = params_from_log(base, logp)
         carry = simulate(prep.setup.clouds, prep.model, prm, prep.n_steps, prep.block)
         loss, per = final_state_loss(carry.clouds, mats, prep.solution, t_end, prep.scales,
                                      prep.length, smooth=smooth, fields=fields)
@@ -294,22 +300,6 @@ def load_params(path) -> dict:
     return read_json_table(Path(path), "params") or {}
 
 
-class _Bar(_RunBar):
-    """Progress line on stderr: optimiser step, loss, parameters."""
-
-    def __init__(self, total, enabled):
-        super().__init__(total, "calibrate", enabled)
-
-    def update(self, k, loss, prm):
-        if not self.enabled:
-            return
-        n = int(20 * min(1.0, k / max(1, self.total)))
-        ps = " ".join(f"{a}={v:.4g}" for a, v in prm.items())
-        sys.stderr.write(f"\r{self.label} [{'#' * n}{'.' * (20 - n)}] {k}/{self.total} "
-                         f"loss={loss:.5g} {ps} {time.perf_counter() - self.t0:.0f}s   ")
-        sys.stderr.flush()
-
-
 def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
               init: dict | None = None, smooth: float = 1e-4, block: int = 25,
               patience: int = 8, rtol: float = 1e-3, optimizer=None, progress: bool | None = None,
@@ -333,6 +323,8 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
       them back).
     - ``preset``: a scheme preset for every scene (:mod:`pecm_jax.presets`, e.g.
       ``'accurate'``); its parameters are the starting point unless ``init`` gives others.
+    - ``progress``: a bar of the optimiser steps showing the loss, the parameters and the time
+      per step (:func:`pecm_jax.progress.bar`: on a terminal, never with ``False``).
 
     Returns a :class:`CalibrationResult` with the best parameters seen and the history.
     """
@@ -347,9 +339,7 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
         raise ValueError("no parameters to calibrate")
     if steps < 0:
         raise ValueError(f"steps must be >= 0, got {steps}")
-    if progress is None:
-        progress = sys.stderr.isatty()
-    specs = [_with_options(parse_scene(s), options, preset) for s in scenes]
+    specs = [with_options(parse_scene(s), options, preset) for s in scenes]
     if not specs:
         raise ValueError("give at least one scene to calibrate on")
     init = dict(init or {})
@@ -395,7 +385,7 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
         learning_rate=lr)
     state = opt.init(logp)
     history = []
-    bar = _Bar(steps, progress)
+    bar = progress_bar(steps, "calibrate", progress, unit="step")
     loss, grads, per, ok = evaluate_all(logp)
     if not ok:
         raise ValueError(f"the loss is not defined at the initial parameters ({per})")
@@ -412,7 +402,7 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
                         "time": time.perf_counter() - wall0})
 
     record(0, loss, per, logp, grads, True)
-    bar.update(0, loss, cur(logp))
+    move_to(bar, 0, loss=loss, **cur(logp))
     k = 0
     while k < steps:
         updates, new_state = opt.update(grads, state, logp)
@@ -430,7 +420,7 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
         k += 1
         logp, state, loss, grads, per = new_lp, new_state, n_loss, n_grads, n_per
         record(k, loss, per, logp, grads, True)
-        bar.update(k, loss, cur(logp))
+        move_to(bar, k, loss=loss, **cur(logp))
         if loss < best[0] * (1.0 - rtol):
             since_best = 0
         else:
@@ -453,7 +443,7 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
                   "options": dict(options or {}), "preset": preset})
 
 
-def _with_options(spec: TrainScene, options: dict | None, preset: str | None = None
+def with_options(spec: TrainScene, options: dict | None, preset: str | None = None
                   ) -> TrainScene:
     """``spec`` with the scheme ``options`` merged over its own (and ``preset``, if given)."""
     if preset is not None:
@@ -470,19 +460,19 @@ def evaluate(scenes, params: dict | None = None, *, smooth: float = 1e-4,
     """Run each scene (plain driver, no gradient) at ``params`` and return one row per scene:
     the smooth loss (as in training), the normalised L1 error per field (all clouds), ρ's
     unnormalised L1 (Σ b_i |ρ_i − ρ_exact|) and the status (and the
-    :class:`~pecm_jax.run.Result` under ``'result'`` with ``keep_results``)."""
-    from .run import describe, run
+    :class:`~pecm_jax.driver.Result` under ``'result'`` with ``keep_results``)."""
+    from .driver import describe, run
     from .scene import build
     rows = []
     for s in scenes:
-        spec = _with_options(parse_scene(s), options, preset)
+        spec = with_options(parse_scene(s), options, preset)
         sc, dx, label = resolve(spec)
         setup = build(sc, spec.method, dx=dx, t_end=spec.t_end, params=params,
                       options=dict(spec.options) or None, preset=spec.preset)
         length = float(np.sum(np.asarray(setup.clouds.b)[np.asarray(setup.clouds.real)]))
         res = run(setup, progress=progress, on_error="return")
         sol = setup.scene.exact()
-        scales = _field_scales(sol, setup.extent, setup.scene.t_end)
+        scales = field_scales(sol, setup.extent, setup.scene.t_end)
         t = jnp.asarray(res.t, setup.dtype)
         loss, per = final_state_loss(res.clouds, setup.model.mats, sol, t, scales, length,
                                      smooth=smooth)

@@ -13,7 +13,8 @@
 - ``summary.md`` / ``summary.csv`` / ``summary.json``: steps, wall time, compile time, clouds,
   domain and district lengths, status, and interface diagnostics (gap between the districts,
   wall heating of the clouds next to the interface, maximum relative error).
-- ``<case>.gif`` (``animate=True``): the run from snapshots, both methods overlaid.
+- ``<case>.gif``, or ``<case>.mp4`` where ffmpeg is installed (``animate=True``): the run from
+  snapshots, both methods overlaid.
 
 Cases: the paper's ``model1`` … ``model5`` at ``dx``; ``sod`` and ``noh`` at their scene spacing
 scaled by dx / 1 mm (so halving dx halves theirs too); ``sod720``: Sod with 720 clouds on
@@ -26,15 +27,19 @@ from __future__ import annotations
 import csv
 import json
 import math
-import sys
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .progress import bar as progress_bar
+from .progress import write
+
 __all__ = ["PAPER_MODELS", "CASES", "DEFAULT_CASES", "Case", "CaseRun", "Reproduction",
-           "reproduce", "case_setup", "run_case", "plot_case", "animate_case", "error_rows",
+           "reproduce", "case_setup", "run_case", "plot_case", "animate_case", "animation_suffix",
+           "error_rows",
            "errors_markdown", "summary_rows", "summary_markdown", "interface_diagnostics",
            "max_relative_error", "convergence_markdown", "PINNED_DX", "pinned_table",
            "write_pinned_table"]
@@ -99,7 +104,7 @@ CASES = {
 
 @dataclass
 class CaseRun:
-    """One case × method: the setup, the :class:`~pecm_jax.run.Result`, errors, diagnostics."""
+    """One case × method: the setup, the :class:`~pecm_jax.driver.Result`, errors, diagnostics."""
 
     case: Case
     method: str
@@ -283,12 +288,12 @@ def _errors(result) -> dict:
 
 def run_case(case: Case | str, method: str, dx: float = REFERENCE_DX, *, params: dict | None = None,
              options: dict | None = None, snapshot_every: int | None = None, n_frames: int = 0, progress: bool = True,
-             label: str = "", preset: str | None = None) -> CaseRun:
+             preset: str | None = None) -> CaseRun:
     """Build and run one case with ``method``; never raises for a run that breaks down.
 
-    When a run stops, :func:`pecm_jax.run.run` returns the state just before the refused step.
+    When a run stops, :func:`pecm_jax.driver.run` returns the state just before the refused step.
     """
-    from .run import estimate_steps, run
+    from .driver import estimate_steps, run
     case = CASES[case] if isinstance(case, str) else case
     cr = CaseRun(case=case, method=method, dx=dx)
     try:
@@ -623,18 +628,34 @@ def plot_case(case_runs, path=None, *, dpi: int = 80, n_exact: int = 1500, title
     return fig
 
 
+def animation_suffix() -> str:
+    """The animation format :func:`reproduce` writes: ``'.mp4'`` where ffmpeg is on the PATH,
+    else ``'.gif'``."""
+    return ".mp4" if shutil.which("ffmpeg") else ".gif"
+
+
 def animate_case(case_runs, path, *, fps: int = 8, dpi: int = 60, max_frames: int = 40) -> Path:
-    """A gif (matplotlib frames, written with pillow) of one case from the runs' snapshots: panels ρ, v, p, e, the methods overlaid
-    (PECM circles, RKPM crosses), the exact solution at each frame's time as a line. A run that
-    stopped keeps its last frame. Axis limits are fixed from the exact solution and the PECM run."""
+    """An animation of one case from the runs' snapshots (:class:`matplotlib.animation.FuncAnimation`):
+    panels ρ, v, p, e, the methods overlaid (PECM circles, RKPM crosses), the exact solution at
+    each frame's time as a line. One frame per snapshot time of the runs, at most
+    ``max_frames`` (evenly chosen), ``fps`` frames per second. A run that stopped keeps its last
+    frame. Axis limits are fixed from the exact solution and the PECM run.
+
+    The format follows ``path``'s suffix: ``.gif`` is written with Pillow, ``.mp4`` with ffmpeg
+    (a ``ValueError`` where ffmpeg is not on the PATH)."""
     import matplotlib
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
-    from PIL import Image
+    from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
     from .scheme import eos
     import equinox as eqx
     import jax.numpy as jnp
 
+    path = Path(path)
+    if path.suffix not in (".gif", ".mp4"):
+        raise ValueError(f"{path}: an animation is a .gif or an .mp4")
+    if path.suffix == ".mp4" and not shutil.which("ffmpeg"):
+        raise ValueError(f"{path}: an MP4 needs ffmpeg on the PATH; write a .gif instead")
     runs = [cr for cr in case_runs if cr.result is not None and cr.result.snapshots is not None]
     if not runs:
         raise ValueError("no snapshots: run with snapshot_every")
@@ -721,23 +742,10 @@ def animate_case(case_runs, path, *, fps: int = 8, dpi: int = 60, max_frames: in
                        (("   [" + "; ".join(stopped) + "]") if stopped else ""))
         return list(lines.values()) + [title]
 
-    # blitting: the axes, ticks and labels are drawn once, each frame only redraws the data
-    fig.set_dpi(dpi)
-    fig.canvas.draw()
-    background = fig.canvas.copy_from_bbox(fig.bbox)
-    images = []
-    for k in range(len(t_all)):
-        artists = draw(k)
-        fig.canvas.restore_region(background)
-        for art in artists:
-            (art.axes if art.axes is not None else fig).draw_artist(art)
-        fig.canvas.blit(fig.bbox)
-        buf = np.asarray(fig.canvas.buffer_rgba())
-        images.append(Image.fromarray(buf[..., :3].copy()).convert("P", palette=Image.ADAPTIVE,
-                                                                    colors=64))
-    path = Path(path)
-    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps),
-                   loop=0, optimize=True)
+    writer = FFMpegWriter(fps=fps) if path.suffix == ".mp4" else PillowWriter(fps=fps)
+    # no blitting: saving draws every frame whole, and a blitted figure title is not drawn
+    anim = FuncAnimation(fig, draw, frames=len(t_all), repeat=False)
+    anim.save(path, writer=writer, dpi=dpi)
     plt.close(fig)
     return path
 
@@ -758,8 +766,11 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
       ``{'kernel_h': 'h_ij', 'heat_pairs': 'same_material'}`` (see docs/paper_reproduction.md).
     - ``preset``: a scheme preset for the PECM runs (:mod:`pecm_jax.presets`, e.g.
       ``'accurate'``); RKPM runs keep the paper's baseline.
-    - ``animate``: also a gif per case (runs keep ~``n_frames`` snapshots).
-    - ``progress``: a line per run and the driver's progress bar (stderr).
+    - ``animate``: also an animation per case (:func:`animate_case`; runs keep ~``n_frames``
+      snapshots): ``<case>.mp4`` where ffmpeg is on the PATH, else ``<case>.gif``.
+    - ``progress``: a bar of the runs and each run's own (:func:`pecm_jax.progress.bar`: on a
+      terminal), and a line per run with its size, cost and status (stderr); none with
+      ``False``.
 
     Never raises for a run that breaks down or fails; see the tables. Returns a
     :class:`Reproduction`.
@@ -791,29 +802,27 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
     files = {"figures": [], "animations": [], "tables": []}
     runs = {}
     t0 = time.perf_counter()
-    total = len(models) * len(methods)
-    k = 0
-    log = (lambda s: (sys.stderr.write(s + "\n"), sys.stderr.flush())) if progress else (lambda s: None)
+    log = write if progress else (lambda s: None)
     log(f"pecm-jax paper: {len(models)} cases × {len(methods)} methods at ΔX = {1e3 * dx:.4g} mm "
         f"-> {out}")
+    bar = progress_bar(len(models) * len(methods), "paper", progress, unit="run")
     for name in models:
         case = CASES[name]
         case_runs = []
         for method in methods:
-            k += 1
-            label = f"[{k}/{total}]"
-            log(f"{label} {name} {method.upper()} ...")
+            bar.set_description(f"paper {name} {method.upper()}")
             cr = run_case(case, method, dx, params=params, options=options, n_frames=n_frames if animate else 0,
-                          progress=progress, label=label, preset=preset)
+                          progress=progress, preset=preset)
+            bar.update(1)
             runs[(name, method)] = cr
             case_runs.append(cr)
             if cr.result is not None:
                 r = cr.result
-                log(f"{label} {name} {method.upper()}: {cr.setup.n_left}+{cr.setup.n_right} clouds, "
+                log(f"{name} {method.upper()}: {cr.setup.n_left}+{cr.setup.n_right} clouds, "
                     f"{r.steps} steps, wall {r.wall_time:.2f} s, compile {r.compile_time:.1f} s — "
                     f"{cr.status_text}")
             else:
-                log(f"{label} {name} {method.upper()}: {cr.status_text}")
+                log(f"{name} {method.upper()}: {cr.status_text}")
         try:
             fig = plot_case(case_runs, out / f"{name}.png", dpi=dpi)
             plt.close(fig)
@@ -822,9 +831,11 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
             log(f"  figure for {name} failed: {type(exc).__name__}: {exc}")
         if animate:
             try:
-                files["animations"].append(animate_case(case_runs, out / f"{name}.gif"))
+                files["animations"].append(animate_case(case_runs,
+                                                        out / f"{name}{animation_suffix()}"))
             except Exception as exc:  # pragma: no cover
                 log(f"  animation for {name} failed: {type(exc).__name__}: {exc}")
+    bar.close()
     run_list = list(runs.values())
     (out / "errors.md").write_text(f"# Normalised errors at ΔX = {1e3 * dx:.4g} mm\n\n"
                                    + errors_markdown(run_list))

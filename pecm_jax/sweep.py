@@ -7,7 +7,7 @@ vmapped over the batch axis and jitted once. Every member computes its own Δt f
 and is frozen once it reaches its own t_end (or is refused a step), so one shared scan serves
 members of different step counts; the driver loops over chunks until every member is done.
 Neighbour overflow in any member doubles the (shared, static) capacity ``k_half`` and reruns the
-chunk, as :func:`pecm_jax.run.run` does: pairs are never dropped.
+chunk, as :func:`pecm_jax.driver.run` does: pairs are never dropped.
 
 The cost of batching: the members run in lock-step, so each chunk costs as much as the largest
 member times the longest run (a coarse member does frozen no-op steps while a fine one is still
@@ -37,7 +37,6 @@ figure. ``pecm-jax order SCENE --dx 2e-3 1e-3 5e-4 2.5e-4`` does both (``docs/or
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import json
 import math
@@ -52,7 +51,9 @@ import numpy as np
 
 from .integrate import OK, OVERFLOW, advance, init_carry
 from .metrics import FIELDS, errors
-from .run import Result, _Bar, estimate_steps, initial_capacity, status_report
+from .progress import BY_FRACTION, move_to
+from .progress import bar as progress_bar
+from .driver import Result, estimate_steps, initial_capacity, status_report
 
 __all__ = ["sweep", "SweepResult", "init_distributed", "stack_setups", "resolution_setups", "member_errors",
            "observed_order", "plot_order", "order_table", "add_cli"]
@@ -60,7 +61,7 @@ __all__ = ["sweep", "SweepResult", "init_distributed", "stack_setups", "resoluti
 
 @dataclasses.dataclass
 class SweepResult:
-    """Per-member :class:`~pecm_jax.run.Result` (unpadded), and the batch's costs.
+    """Per-member :class:`~pecm_jax.driver.Result` (unpadded), and the batch's costs.
 
     ``wall_time`` (s, compile excluded) and ``compile_time`` are for the whole batch;
     ``steps_run`` is the number of lock-step steps the batch executed; ``n_devices`` the devices
@@ -198,12 +199,14 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
 
     The members must share the scheme options (method, n_c, …), ``check`` and the precision;
     they may differ in cloud count, ΔX, t_end, materials and scheme parameters. Returns a
-    :class:`SweepResult` whose ``results[i]`` is member i's :class:`~pecm_jax.run.Result` with its
+    :class:`SweepResult` whose ``results[i]`` is member i's :class:`~pecm_jax.driver.Result` with its
     own clouds (the batch padding removed), t, steps and status (a refused step is reported
     there, as with ``run(..., on_error='return')``; ``.ok`` says whether it finished).
 
     ``shard``: split the batch axis over all devices (default: if more than one is visible).
     ``max_steps``: per-member step limit (default 100 × its initial-step estimate + 100).
+    ``progress``: a bar of the slowest member's fraction of its t_end (process 0 only;
+    :func:`pecm_jax.progress.bar`: on a terminal, never with ``False``).
     ``allocate``: size the shared extra-pair capacity from the members' initial states (else
     the members' own ``model.n_extra``, the largest, is used as it is).
     """
@@ -211,9 +214,7 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
     nm = len(setups)
     if nm == 0:
         raise ValueError("sweep: no members")
-    if progress is None:
-        progress = sys.stderr.isatty()
-    progress = progress and jax.process_index() == 0
+    progress = progress is not False and jax.process_index() == 0   # one bar, process 0's
     n_dev_avail = len(jax.devices())
     if shard is None:
         shard = n_dev_avail > 1
@@ -234,7 +235,8 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
         carry, model, params = (_put(a, sharding) for a in (carry, model, params))
     n_blocks = max(1, chunk_steps // block)
     compile_time, realloc, steps_run = 0.0, 0, 0
-    bar = _Bar(1.0, f"{label}/{model.opts.method} x{nm}", progress)
+    bar = progress_bar(1.0, f"{label}/{model.opts.method} x{nm}", progress,
+                       bar_format=BY_FRACTION)
     wall0 = time.perf_counter()
     while True:
         key = _signature((carry, model, params), n_blocks, block, n_dev)
@@ -253,7 +255,7 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
         steps_run += n_blocks * block
         t, steps = _fetch((carry.t, carry.step))
         frac = float(np.min(np.where(codes == OK, t / t_end, 1.0)))
-        bar.update(frac, int(steps.max()))
+        move_to(bar, frac, steps=int(steps.max()))
         done = (t >= t_end) | (codes != OK) | (steps >= limit)
         if np.all(done):
             break
@@ -275,8 +277,8 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
             rep = {"code": -1, "name": f"step limit {limit} reached at t = {ti:.6g} < t_end",
                    "step": si, "time": ti, "cloud": -1, "quantity": "dt", "value": 0.0,
                    "method": s.model.opts.method}
-        msetup = copy.copy(s)      # keeps extra attributes (e.g. a smooth scene's exact solution)
-        msetup.model = dataclasses.replace(s.model, k_half=model.k_half, n_extra=model.n_extra)
+        msetup = dataclasses.replace(s, model=dataclasses.replace(
+            s.model, k_half=model.k_half, n_extra=model.n_extra))
         results.append(Result(setup=msetup, clouds=cl, t=ti, steps=si, status=rep,
                               wall_time=wall, compile_time=compile_time, k_half=model.k_half))
     return SweepResult(results=results, wall_time=wall, compile_time=compile_time,
@@ -305,10 +307,7 @@ def resolution_setups(scene, method: str, dxs: Sequence[float], **build_kw):
 
 def exact_of(setup):
     """The exact solution of a setup's scene: an object with ``.sample(x, t)``."""
-    smooth = getattr(setup, "smooth", None)
-    if smooth is not None:
-        return smooth
-    return setup.scene.exact()
+    return setup.smooth if setup.smooth is not None else setup.scene.exact()
 
 
 def member_errors(result: Result, exact=None) -> dict:

@@ -1,6 +1,6 @@
 """The driver: chunked jitted runs with a progress bar, overflow reallocation, snapshots, status.
 
-:func:`run` advances a :class:`~pecm_jax.scene.Setup` to t_end in chunks of jitted
+The package exports its :func:`run` as ``pecm_jax.run``. :func:`run` advances a :class:`~pecm_jax.scene.Setup` to t_end in chunks of jitted
 ``lax.scan`` blocks (:func:`pecm_jax.integrate.advance`). Before the first chunk it allocates
 room for the extra pairs of the initial state (:func:`pecm_jax.neighbours.allocate`). Between
 chunks it advances the progress bar and reads the status: on neighbour overflow it grows the
@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 import time
 from typing import Any
 
@@ -27,10 +26,13 @@ from .integrate import (OK, OVERFLOW, QUANTITY_NAMES, STATUS_NAMES, advance, ini
                         stable_dt)
 from .kernels import get_kernel
 from .neighbours import MAX_EXTRA, allocate
+from .progress import BY_FRACTION, move_to
+from .progress import bar as progress_bar
 from .scheme import eos
 from .state import Clouds
 
-__all__ = ["run", "Result", "SimulationError", "estimate_steps"]
+__all__ = ["run", "Result", "SimulationError", "estimate_steps", "advance_chunk",
+           "initial_capacity", "reallocate", "overflow_text", "status_report", "describe"]
 
 
 class SimulationError(RuntimeError):
@@ -43,7 +45,9 @@ class SimulationError(RuntimeError):
 
 @dataclasses.dataclass
 class Result:
-    """The outcome of :func:`run`. ``clouds`` is the final (or last good) state."""
+    """The outcome of :func:`run`. ``clouds`` is the final (or last good) state; ``setup`` the
+    run's setup with the neighbour capacity the run ended with (``k_half``, ``n_extra``; the
+    caller's setup is not changed)."""
 
     setup: Any
     clouds: Clouds
@@ -77,7 +81,10 @@ def _chunk_fn():
     return jax.jit(f, static_argnames=("n_blocks", "block", "save"))
 
 
-_CHUNK = _chunk_fn()
+advance_chunk = _chunk_fn()
+"""The driver's chunk, jitted: ``advance_chunk(carry, model, params, n_blocks, block, save)``
+is :func:`pecm_jax.integrate.advance` (``n_blocks`` scan blocks of ``block`` steps; with
+``save``, the state after every block), compiled once per shape and static arguments."""
 
 
 def estimate_steps(setup) -> int:
@@ -112,6 +119,9 @@ def overflow_text(model, rep, realloc) -> str:
 
 
 def status_report(status, clouds: Clouds | None = None, method: str = "") -> dict:
+    """A :class:`~pecm_jax.integrate.Status` as a dict: ``code`` and ``name``, and for a refused
+    step where, when and why (step, time, cloud, quantity, value; with ``clouds`` the cloud's
+    district and x; ``method`` if given)."""
     code = int(status.code)
     rep = {"code": code, "name": STATUS_NAMES.get(code, "?")}
     if code != OK:
@@ -128,6 +138,7 @@ def status_report(status, clouds: Clouds | None = None, method: str = "") -> dic
 
 
 def describe(rep: dict) -> str:
+    """One line of a :func:`status_report`: ``'ok'``, or where, when and why the run stopped."""
     if rep["code"] == OK:
         return "ok"
     s = f"{rep.get('method', '').upper()} run stopped at step {rep['step']} (t = {rep['time']:.6g} s): {rep['name']}"
@@ -137,29 +148,6 @@ def describe(rep: dict) -> str:
     elif rep.get("quantity"):
         s += f" (quantity {rep['quantity']} = {rep['value']:.6g})"
     return s
-
-
-class _Bar:
-    """A small progress bar on stderr, by simulated time."""
-
-    def __init__(self, total, label, enabled):
-        self.total, self.label, self.enabled = total, label, enabled and total > 0
-        self.t0 = time.perf_counter()
-
-    def update(self, t, steps):
-        if not self.enabled:
-            return
-        frac = min(max(t / self.total, 0.0), 1.0)
-        n = int(30 * frac)
-        el = time.perf_counter() - self.t0
-        sys.stderr.write(f"\r{self.label} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}% "
-                         f"t={t:.4g} steps={steps} {el:.1f}s")
-        sys.stderr.flush()
-
-    def close(self):
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
 
 
 def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, block: int = 50,
@@ -173,7 +161,8 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
     - ``chunk_steps``: steps per jitted call; the progress bar advances between calls.
     - ``max_steps``: give up (status: time step collapsed) after this many steps; default
       100 × the estimate at the initial time step.
-    - ``progress``: show a bar (default: when stderr is a terminal).
+    - ``progress``: a bar by simulated time on stderr (:func:`pecm_jax.progress.bar`): shown
+      when stderr is a terminal, never with ``False``.
     - ``on_error``: ``'raise'`` a :class:`SimulationError`, or ``'return'`` the result with its
       status and last good state.
     - ``max_reallocations``: how often the extra-pair capacity may grow during the run.
@@ -190,8 +179,6 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
             continue
         if isinstance(val, bool) or not isinstance(val, int) or val < lo:
             raise ValueError(f"{key} must be an integer >= {lo}, got {val!r}")
-    if progress is None:
-        progress = sys.stderr.isatty()
     est = estimate_steps(setup)
     max_steps = max_steps or 100 * est + 100
     if snapshot_every:
@@ -204,7 +191,8 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
     if snaps is not None:
         snaps.append((setup.clouds, 0.0, 0))
     t_end = float(model.t_end)
-    bar = _Bar(t_end, f"{setup.scene.name}/{model.opts.method}", progress)
+    bar = progress_bar(t_end, f"{setup.scene.name}/{model.opts.method}", progress,
+                       bar_format=BY_FRACTION)
     compile_time = 0.0
     compiled = {}
     realloc = 0
@@ -213,7 +201,7 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
         key = (model.k_half, model.n_extra, n_blocks, block, bool(snapshot_every))
         if key not in compiled:
             tc = time.perf_counter()
-            compiled[key] = _CHUNK.lower(carry, model, params, n_blocks, block,
+            compiled[key] = advance_chunk.lower(carry, model, params, n_blocks, block,
                                          bool(snapshot_every)).compile()
             compile_time += time.perf_counter() - tc
         new, out = compiled[key](carry, model, params)
@@ -234,7 +222,7 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
                                   float(out[1][b]), int(steps_arr[b])))
                     last = steps_arr[b]
         t, steps = float(carry.t), int(carry.step)
-        bar.update(t, steps)
+        move_to(bar, min(t, t_end), t=t, steps=steps)
         if code != OK or t >= t_end:
             break
         if steps >= max_steps:
@@ -256,8 +244,7 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
             "t": np.asarray([s[1] for s in snaps]), "step": np.asarray([s[2] for s in snaps])}
         for k in ("x", "v", "rho", "e", "h"):
             snapshot_dict[k] = np.stack([np.asarray(getattr(s[0], k)) for s in snaps])
-    setup.model = model
-    res = Result(setup=setup, clouds=carry.clouds, t=t, steps=steps, status=rep, wall_time=wall,
+    res = Result(setup=dataclasses.replace(setup, model=model), clouds=carry.clouds, t=t, steps=steps, status=rep, wall_time=wall,
                  compile_time=compile_time, snapshots=snapshot_dict, k_half=model.k_half,
                  n_extra=model.n_extra, reallocations=realloc)
     if rep["code"] != OK and on_error == "raise":
