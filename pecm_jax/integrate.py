@@ -14,7 +14,7 @@ differentiated and batched.
 Status: a run carries a :class:`Status`. A step that would overflow the neighbour capacity, or
 (with ``check=True``) produce a non-finite value, ρ ≤ 0, e < 0 in an ideal gas, or a time step
 below 1e-6 of the first, is not taken: the state stays as it was before that step and the status
-names the step, the time, the cloud and the quantity. The driver (:mod:`pecm_jax.run`) turns it
+names the step, the time, the cloud and the quantity. The driver (:mod:`pecm_jax.driver`) turns it
 into an exception or a returned report.
 """
 
