@@ -1,15 +1,18 @@
-"""The driver: chunked jitted runs with a progress bar, overflow reallocation, snapshots, status.
+"""The driver: chunked jitted runs with progress, overflow reallocation, snapshots and status.
 
-The package exports its :func:`run` as ``pecm_jax.run``. :func:`run` advances a :class:`~pecm_jax.scene.Setup` to t_end in chunks of jitted
-``lax.scan`` blocks (:func:`pecm_jax.integrate.advance`). Before the first chunk it allocates
-room for the extra pairs of the initial state (:func:`pecm_jax.neighbours.allocate`). Between
-chunks it advances the progress bar and reads the status: on neighbour overflow it grows the
-extra-pair capacity to what the refused step needed, with headroom, and reruns the chunk from
-its start (pairs are never dropped; after ``max_reallocations``, or past the memory bound
-:data:`pecm_jax.neighbours.MAX_EXTRA`, it stops like any other refused step); on any other
-refused step it raises
-:class:`SimulationError` (``on_error='raise'``, default) or returns the result with the status
-and the last good state (``on_error='return'``).
+One loop, :func:`drive`, advances a carry to its t_end in chunks of jitted ``lax.scan`` blocks
+(:func:`pecm_jax.integrate.advance`) for every kind of run: :func:`run` (one setup, exported as
+``pecm_jax.run``), :func:`pecm_jax.sweep.sweep` (a vmapped batch) and
+:func:`pecm_jax.stress.run_one` (the stress matrix); calibration sizes its runs with :func:`run`.
+Between chunks :func:`drive` reads the status (:mod:`pecm_jax.status`) and moves the progress
+bar. On neighbour overflow it grows the extra-pair capacity to what the refused step needed,
+with headroom, and reruns the chunk from its start (pairs are never dropped; after
+``max_reallocations``, or past the memory bound :data:`pecm_jax.neighbours.MAX_EXTRA`, it stops
+like any other refused step). A chunk is compiled once per input signature and kept for the
+process (:func:`compiled`), so runs of one shape share their programs.
+
+:func:`run` then raises :class:`SimulationError` on a refused step (``on_error='raise'``,
+default) or returns the result with the status and the last good state (``on_error='return'``).
 """
 
 from __future__ import annotations
@@ -17,22 +20,27 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from typing import Any
+from typing import Any, Callable
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
-from .integrate import (OK, OVERFLOW, QUANTITY_NAMES, STATUS_NAMES, advance, init_carry,
-                        stable_dt)
+from .integrate import advance, init_carry, stable_dt
 from .kernels import get_kernel
 from .neighbours import MAX_EXTRA, allocate
 from .progress import BY_FRACTION, move_to
 from .progress import bar as progress_bar
 from .scheme import eos
 from .state import Clouds
+from .status import Code, describe, report, step_limit_report
 
-__all__ = ["run", "Result", "SimulationError", "estimate_steps", "advance_chunk",
-           "initial_capacity", "reallocate", "overflow_text", "status_report", "describe"]
+__all__ = ["run", "Result", "SimulationError", "estimate_steps", "advance_chunk", "drive",
+           "Driven", "compiled", "fetch", "initial_capacity", "overflow_text",
+           "final_report", "status_report", "describe"]
+
+status_report = report
+"""The status of a run as a dict (:func:`pecm_jax.status.report`)."""
 
 
 class SimulationError(RuntimeError):
@@ -63,7 +71,7 @@ class Result:
 
     @property
     def ok(self) -> bool:
-        return self.status["code"] == OK
+        return self.status["code"] == Code.OK
 
     def fields(self, include_ghosts: bool = False) -> dict:
         """Numpy arrays of x, v, rho, e, p, h, m, district, ... (real clouds unless asked)."""
@@ -81,10 +89,130 @@ def _chunk_fn():
     return jax.jit(f, static_argnames=("n_blocks", "block", "save"))
 
 
+def _batched_chunk_fn():
+    def f(carry, model, params, n_blocks, block, save):
+        one = lambda c, m, p: advance(c, m, p, n_blocks, block, save)
+        return jax.vmap(one)(carry, model, params)
+    return jax.jit(f, static_argnames=("n_blocks", "block", "save"))
+
+
 advance_chunk = _chunk_fn()
 """The driver's chunk, jitted: ``advance_chunk(carry, model, params, n_blocks, block, save)``
 is :func:`pecm_jax.integrate.advance` (``n_blocks`` scan blocks of ``block`` steps; with
-``save``, the state after every block), compiled once per shape and static arguments."""
+``save``, the state after every block)."""
+
+batched_chunk = _batched_chunk_fn()
+""":data:`advance_chunk` vmapped over a leading batch axis of carry, model and params."""
+
+_COMPILED: dict = {}      # compiled chunks by input signature, kept for the process
+
+
+def _signature(tree, *extra):
+    """The key of a compiled chunk: tree structure (with the static fields), and each leaf's
+    shape, dtype, weak type and, for an array split over devices, its sharding."""
+    from jax.sharding import NamedSharding
+    leaves, treedef = jax.tree_util.tree_flatten(tree)
+    shard = lambda a: a.sharding if isinstance(getattr(a, "sharding", None), NamedSharding) else None
+    return (treedef, tuple((jnp.shape(a), jnp.result_type(a).name, getattr(a, "weak_type", False),
+                            shard(a)) for a in leaves)) + extra
+
+
+def compiled(fn, carry, model, params, **static) -> tuple[Callable, float]:
+    """``fn`` (:data:`advance_chunk` or :data:`batched_chunk`) compiled for these inputs and
+    static arguments, and the seconds spent compiling it now (0 when this process compiled
+    the same signature before)."""
+    key = _signature((carry, model, params), id(fn), *sorted(static.items()))
+    if key in _COMPILED:
+        return _COMPILED[key], 0.0
+    t0 = time.perf_counter()
+    _COMPILED[key] = fn.lower(carry, model, params, **static).compile()
+    return _COMPILED[key], time.perf_counter() - t0
+
+
+def fetch(tree):
+    """Host NumPy copies of (possibly multi-process) global arrays: the whole array in every
+    process (``process_allgather`` when a process does not hold all of it)."""
+    def get(a):
+        if getattr(a, "is_fully_addressable", True):
+            return np.asarray(a)
+        from jax.experimental import multihost_utils
+        return np.asarray(multihost_utils.process_allgather(a, tiled=True))
+    return jax.tree_util.tree_map(get, tree)
+
+
+@dataclasses.dataclass
+class Driven:
+    """What :func:`drive` ends with: the carry (on a refused step, the state just before it),
+    the model with the capacity it ended with, and the loop's counts and times (s)."""
+
+    carry: Any
+    model: Any
+    reallocations: int
+    compile_time: float
+    wall_time: float            # compile excluded
+    steps_run: int              # steps executed (lock-step steps for a batch)
+    halted: bool                # stopped by ``halt``
+
+
+def drive(carry, model, params, *, limit, chunk_steps: int = 500, block: int = 50,
+          save: bool = False, batched: bool = False, max_reallocations: int = 8,
+          bar=None, halt: Callable | None = None, on_chunk: Callable | None = None) -> Driven:
+    """Advance ``carry`` in jitted chunks of ``chunk_steps`` steps (whole blocks of ``block``)
+    until every member has reached its t_end, been refused a step, or taken ``limit`` steps
+    (an int, or one per member).
+
+    ``batched``: carry, model and params have a leading batch axis (:data:`batched_chunk`).
+    ``save``: keep the state after every block; ``on_chunk(carry, out)`` receives each accepted
+    chunk's output. ``halt(carry)``: a host-side test of each chunk's end state that stops the
+    loop there (no reallocation). ``bar``: a progress bar of the least advanced member's
+    fraction of its t_end, with the steps taken."""
+    fn = batched_chunk if batched else advance_chunk
+    n_blocks = max(1, chunk_steps // block)
+    t_end = np.asarray(fetch(model.t_end), float)
+    compile_time, realloc, steps_run, halted = 0.0, 0, 0, False
+    wall0 = time.perf_counter()
+    while True:
+        call, tc = compiled(fn, carry, model, params, n_blocks=n_blocks, block=block, save=save)
+        compile_time += tc
+        new, out = call(carry, model, params)
+        codes = np.atleast_1d(fetch(new.status.code))
+        halted = halt is not None and bool(halt(new))
+        if not halted and realloc < max_reallocations and np.any(codes == Code.OVERFLOW):
+            need = np.max(np.where(codes == Code.OVERFLOW,
+                                   np.atleast_1d(fetch(new.status.value)), 0))
+            grown = model.reallocated(int(need))
+            if grown.n_extra <= MAX_EXTRA:
+                realloc += 1
+                model = grown
+                continue
+        carry = new
+        steps_run += n_blocks * block
+        if on_chunk is not None:
+            on_chunk(carry, out)
+        t, steps = (np.atleast_1d(a) for a in fetch((carry.t, carry.step)))
+        if bar is not None:
+            frac = float(np.min(np.where(codes == Code.OK, np.minimum(t / t_end, 1.0), 1.0)))
+            move_to(bar, frac, **({"t": float(t[0])} if not batched else {}),
+                    steps=int(steps.max()))
+        if halted or np.all((t >= t_end) | (codes != Code.OK) | (steps >= limit)):
+            break
+    jax.block_until_ready(carry)
+    return Driven(carry=carry, model=model, reallocations=realloc, compile_time=compile_time,
+                  wall_time=time.perf_counter() - wall0 - compile_time, steps_run=steps_run,
+                  halted=halted)
+
+
+def final_report(status, clouds, model, *, t: float, t_end: float, steps: int, limit: int,
+                 reallocations: int, method: str = "") -> dict:
+    """The status report (:func:`pecm_jax.status.report`) of one member at the end of
+    :func:`drive`: an overflow says what it needed against the capacity, and a run that is
+    ``OK`` short of its t_end has reached the step limit."""
+    rep = report(status, clouds, method)
+    if rep["code"] == Code.OVERFLOW:
+        rep["name"] += overflow_text(model, rep, reallocations)
+    elif rep["code"] == Code.OK and t < t_end:
+        rep = step_limit_report(limit, t, steps, method)
+    return rep
 
 
 def estimate_steps(setup) -> int:
@@ -102,13 +230,6 @@ def initial_capacity(model, clouds):
     return dataclasses.replace(model, n_extra=cap.n_extra)
 
 
-def reallocate(model, status):
-    """``model`` grown to the extra pairs a refused step needed (``status.value``), or None when
-    that is past the memory bound :data:`~pecm_jax.neighbours.MAX_EXTRA`."""
-    grown = model.reallocated(int(float(status.value)))
-    return grown if grown.n_extra <= MAX_EXTRA else None
-
-
 def overflow_text(model, rep, realloc) -> str:
     """What an overflow report adds: the pairs needed against the capacity."""
     need = int(rep.get("value", 0))
@@ -116,38 +237,6 @@ def overflow_text(model, rep, realloc) -> str:
            > MAX_EXTRA else f"after {realloc} reallocations")
     return (f": the step needs {need} pairs beyond the window of k_half = {model.k_half}, "
             f"capacity {model.n_extra} ({why})")
-
-
-def status_report(status, clouds: Clouds | None = None, method: str = "") -> dict:
-    """A :class:`~pecm_jax.integrate.Status` as a dict: ``code`` and ``name``, and for a refused
-    step where, when and why (step, time, cloud, quantity, value; with ``clouds`` the cloud's
-    district and x; ``method`` if given)."""
-    code = int(status.code)
-    rep = {"code": code, "name": STATUS_NAMES.get(code, "?")}
-    if code != OK:
-        q = int(status.quantity)
-        cloud = int(status.cloud)
-        rep.update(step=int(status.step), time=float(status.time), cloud=cloud,
-                   quantity=QUANTITY_NAMES[q] if q >= 0 else None, value=float(status.value))
-        if clouds is not None and cloud >= 0:
-            rep["district"] = int(clouds.district[cloud])
-            rep["x"] = float(clouds.x[cloud])
-        if method:
-            rep["method"] = method
-    return rep
-
-
-def describe(rep: dict) -> str:
-    """One line of a :func:`status_report`: ``'ok'``, or where, when and why the run stopped."""
-    if rep["code"] == OK:
-        return "ok"
-    s = f"{rep.get('method', '').upper()} run stopped at step {rep['step']} (t = {rep['time']:.6g} s): {rep['name']}"
-    if rep.get("cloud", -1) >= 0:
-        s += (f" in cloud {rep['cloud']} (district {rep.get('district')}, x = {rep.get('x', 0):.6g} m), "
-              f"quantity {rep['quantity']} = {rep['value']:.6g}")
-    elif rep.get("quantity"):
-        s += f" (quantity {rep['quantity']} = {rep['value']:.6g})"
-    return s
 
 
 def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, block: int = 50,
@@ -179,74 +268,41 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
             continue
         if isinstance(val, bool) or not isinstance(val, int) or val < lo:
             raise ValueError(f"{key} must be an integer >= {lo}, got {val!r}")
-    est = estimate_steps(setup)
-    max_steps = max_steps or 100 * est + 100
+    max_steps = max_steps or 100 * estimate_steps(setup) + 100
     if snapshot_every:
         block = snapshot_every
-    n_blocks = max(1, chunk_steps // block)
     model = initial_capacity(setup.model, setup.clouds) if allocate else setup.model
-    params = setup.params
-    carry = init_carry(setup.clouds)
-    snaps = [] if snapshot_every else None
-    if snaps is not None:
-        snaps.append((setup.clouds, 0.0, 0))
-    t_end = float(model.t_end)
-    bar = progress_bar(t_end, f"{setup.scene.name}/{model.opts.method}", progress,
-                       bar_format=BY_FRACTION)
-    compile_time = 0.0
-    compiled = {}
-    realloc = 0
-    wall0 = time.perf_counter()
-    while True:
-        key = (model.k_half, model.n_extra, n_blocks, block, bool(snapshot_every))
-        if key not in compiled:
-            tc = time.perf_counter()
-            compiled[key] = advance_chunk.lower(carry, model, params, n_blocks, block,
-                                         bool(snapshot_every)).compile()
-            compile_time += time.perf_counter() - tc
-        new, out = compiled[key](carry, model, params)
-        code = int(new.status.code)
-        if code == OVERFLOW and realloc < max_reallocations:
-            grown = reallocate(model, new.status)
-            if grown is not None:
-                realloc += 1
-                model = grown
-                continue
-        carry = new  # on a refused step: the state just before it
-        if snaps is not None:
-            steps_arr = np.asarray(out[2])
-            last = snaps[-1][2]
-            for b in range(n_blocks):
-                if steps_arr[b] > last:
-                    snaps.append((jax.tree_util.tree_map(lambda a: a[b], out[0]),
-                                  float(out[1][b]), int(steps_arr[b])))
-                    last = steps_arr[b]
-        t, steps = float(carry.t), int(carry.step)
-        move_to(bar, min(t, t_end), t=t, steps=steps)
-        if code != OK or t >= t_end:
-            break
-        if steps >= max_steps:
-            break
+    method = model.opts.method
+    snaps = [(setup.clouds, 0.0, 0)] if snapshot_every else None
+
+    def keep(carry, out):         # the state after every block that advanced
+        steps_arr = np.asarray(out[2])
+        for b in range(steps_arr.shape[0]):
+            if steps_arr[b] > snaps[-1][2]:
+                snaps.append((jax.tree_util.tree_map(lambda a: a[b], out[0]),
+                              float(out[1][b]), int(steps_arr[b])))
+
+    bar = progress_bar(1.0, f"{setup.scene.name}/{method}", progress, bar_format=BY_FRACTION)
+    d = drive(init_carry(setup.clouds), model, setup.params, limit=max_steps,
+              chunk_steps=chunk_steps, block=block, save=bool(snapshot_every),
+              max_reallocations=max_reallocations, bar=bar,
+              on_chunk=keep if snaps is not None else None)
     bar.close()
-    jax.block_until_ready(carry)
-    wall = time.perf_counter() - wall0 - compile_time
-    rep = status_report(carry.status, carry.clouds, model.opts.method)
+    carry, model = d.carry, d.model
     t, steps = float(carry.t), int(carry.step)
-    if rep["code"] == OVERFLOW:
-        rep["name"] += overflow_text(model, rep, realloc)
-    elif rep["code"] == OK and t < t_end:
-        rep = {"code": -1, "name": f"step limit {max_steps} reached at t = {t:.6g} < t_end",
-               "step": steps, "time": t, "cloud": -1, "quantity": "dt", "value": 0.0,
-               "method": model.opts.method}
+    rep = final_report(carry.status, carry.clouds, model, t=t, t_end=float(model.t_end),
+                       steps=steps, limit=max_steps, reallocations=d.reallocations,
+                       method=method)
     snapshot_dict = None
     if snaps is not None:
         snapshot_dict = {
             "t": np.asarray([s[1] for s in snaps]), "step": np.asarray([s[2] for s in snaps])}
         for k in ("x", "v", "rho", "e", "h"):
             snapshot_dict[k] = np.stack([np.asarray(getattr(s[0], k)) for s in snaps])
-    res = Result(setup=dataclasses.replace(setup, model=model), clouds=carry.clouds, t=t, steps=steps, status=rep, wall_time=wall,
-                 compile_time=compile_time, snapshots=snapshot_dict, k_half=model.k_half,
-                 n_extra=model.n_extra, reallocations=realloc)
-    if rep["code"] != OK and on_error == "raise":
+    res = Result(setup=dataclasses.replace(setup, model=model), clouds=carry.clouds, t=t,
+                 steps=steps, status=rep, wall_time=d.wall_time, compile_time=d.compile_time,
+                 snapshots=snapshot_dict, k_half=model.k_half, n_extra=model.n_extra,
+                 reallocations=d.reallocations)
+    if rep["code"] != Code.OK and on_error == "raise":
         raise SimulationError(describe(rep), rep)
     return res

@@ -1,4 +1,4 @@
-"""Time stepping (eqs. 4–5) inside ``lax.scan``, runtime status, and the chunked driver.
+"""Time stepping (eqs. 4–5) inside ``lax.scan``, and the runtime status of a step.
 
 One step: Δt = τ min_i h_i/(c_i + |v_i|) over active clouds (shortened so the last step lands
 exactly on t_end), then the predictor ψ^{n+½} = ψ^n + ½Δt ψ̇^n (eq. 4) and the corrector
@@ -33,15 +33,12 @@ from .kernels import get_kernel
 from .neighbours import Capacity, find_pairs
 from .scheme import Options, Params, eos
 from .state import Clouds, MaterialTable
+from .status import Code, Quantity
 
-__all__ = ["Model", "Status", "Carry", "step", "advance", "simulate", "init_carry",
-           "STATUS_NAMES", "QUANTITY_NAMES"]
+__all__ = ["Model", "Status", "Carry", "step", "advance", "simulate", "init_carry"]
 
-OK, OVERFLOW, NONFINITE, RHO_NONPOS, E_NEG, DT_COLLAPSE = range(6)
-STATUS_NAMES = {OK: "ok", OVERFLOW: "neighbour overflow", NONFINITE: "non-finite value",
-                RHO_NONPOS: "density <= 0", E_NEG: "state outside its EOS domain (e.g. e < 0 in an ideal gas)",
-                DT_COLLAPSE: "time step collapsed below 1e-6 of the first"}
-QUANTITY_NAMES = ("x", "v", "rho", "e", "h", "dt", "pairs")
+OK, OVERFLOW, NONFINITE, RHO_NONPOS, E_NEG, DT_COLLAPSE = (
+    Code.OK, Code.OVERFLOW, Code.NONFINITE, Code.RHO_NONPOS, Code.E_NEG, Code.DT_COLLAPSE)
 
 
 class Model(eqx.Module):
@@ -82,11 +79,11 @@ class Model(eqx.Module):
 
 
 class Status(eqx.Module):
-    code: Array       # int32, 0 = OK
+    code: Array       # int32, a pecm_jax.status.Code (0 = OK)
     step: Array       # int32, the step that was refused
     time: Array       # time at the start of that step
     cloud: Array      # int32, the offending cloud (-1 if none)
-    quantity: Array   # int32 index into QUANTITY_NAMES
+    quantity: Array   # int32, a pecm_jax.status.Quantity (-1 if none)
     value: Array      # the offending value
 
     @classmethod
@@ -155,18 +152,18 @@ def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_ove
     dtype = new.x.dtype
     code = jnp.where(overflow, OVERFLOW, OK).astype(jnp.int32)
     cloud = jnp.where(overflow, first_over, -1).astype(jnp.int32)
-    qty = jnp.where(overflow, 6, -1).astype(jnp.int32)
+    qty = jnp.where(overflow, Quantity.PAIRS, -1).astype(jnp.int32)
     val = jnp.where(overflow, need, 0).astype(dtype)
     if not check:
         return code, cloud, qty, val
     real = new.active & ~new.ghost
     cands = []
-    for qi, name in enumerate(("x", "v", "rho", "e", "h")):
-        a = getattr(new, name)
-        cands.append((NONFINITE, qi, real & ~jnp.isfinite(a), a))
-    cands.append((RHO_NONPOS, 2, real & (new.rho <= 0.0), new.rho))
+    for q in (Quantity.X, Quantity.V, Quantity.RHO, Quantity.E, Quantity.H):
+        a = getattr(new, q.label)
+        cands.append((NONFINITE, q, real & ~jnp.isfinite(a), a))
+    cands.append((RHO_NONPOS, Quantity.RHO, real & (new.rho <= 0.0), new.rho))
     outside = mats.inadmissible(new.rho, new.e, new.material)   # state outside its EOS domain
-    cands.append((E_NEG, 3, real & outside, new.e))
+    cands.append((E_NEG, Quantity.E, real & outside, new.e))
 
     def locate(found):
         code, cloud, qty, val = found
@@ -185,7 +182,7 @@ def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_ove
     code, cloud, qty, val = jax.lax.cond(any_bad, locate, lambda f: f, (code, cloud, qty, val))
     collapse = (dt0 > 0) & (dt_cfl < 1e-6 * dt0) & (code == OK)
     code = jnp.where(collapse, DT_COLLAPSE, code)
-    qty = jnp.where(collapse, 5, qty)
+    qty = jnp.where(collapse, Quantity.DT, qty)
     val = jnp.where(collapse, dt_cfl, val)
     return code, cloud, qty, val
 

@@ -56,12 +56,13 @@ import warnings
 
 import numpy as np
 
-from .integrate import OK, OVERFLOW, STATUS_NAMES, init_carry
+from .integrate import init_carry
 from .materials import Material
 from .metrics import errors_against
 from .progress import bar as progress_bar
 from .scene import District, Scene, build
 from .scheme import eos
+from .status import Code
 
 __all__ = ["Case", "DENSITY_RATIOS", "PRESSURE_RATIOS", "VELOCITY_JUMPS", "MATERIALS",
            "METHODS", "BOUND", "CLASSES", "matrix", "scene_of", "run_one", "run_setup",
@@ -186,7 +187,7 @@ def _evaluate(case, method, setup, clouds, t, steps, status_rep, bound):
     if silent_state(clouds, t, setup.model.mats):
         return Outcome(case, method, "silent", math.nan, {}, status_rep, steps, t, t_end,
                        check=check)
-    done = status_rep["code"] == OK and t >= t_end
+    done = status_rep["code"] == Code.OK and t >= t_end
     if not done:
         return Outcome(case, method, "stopped", math.nan, {}, status_rep, steps, t, t_end,
                        check=check)
@@ -213,35 +214,23 @@ def _evaluate(case, method, setup, clouds, t, steps, status_rep, bound):
 
 def run_one(setup, max_steps: int, chunk_steps: int = 100, block: int = 25,
             max_reallocations: int = 4):
-    """Advance ``setup`` to t_end like :func:`pecm_jax.run` (chunks, overflow reallocation,
-    status), but through the shared jitted chunk, so that cases of one shape compile once.
+    """Advance ``setup`` to t_end through the driver's loop (:func:`pecm_jax.driver.drive`:
+    chunks, overflow reallocation, status; cases of one shape share one compiled chunk).
     With the diagnostics off (``setup.model.check`` False) a chunk that ends in a
     :func:`silent_state` ends the run there (nothing would refuse it; a NaN time never reaches
     t_end). Returns (clouds, t, steps, status report)."""
-    from .driver import advance_chunk, initial_capacity, reallocate, status_report
-    model, params = initial_capacity(setup.model, setup.clouds), setup.params
-    n_blocks = max(1, chunk_steps // block)
-    carry = init_carry(setup.clouds)
-    t_end = float(model.t_end)
-    realloc = 0
-    while True:
-        new, _ = advance_chunk(carry, model, params, n_blocks, block, False)
-        code = int(new.status.code)
-        silent = not model.check and silent_state(new.clouds, float(new.t))
-        grown = reallocate(model, new.status) if code == OVERFLOW and not silent else None
-        if grown is not None and realloc < max_reallocations:
-            realloc += 1
-            model = grown
-            continue
-        carry = new
-        t, steps = float(carry.t), int(carry.step)
-        if silent or code != OK or t >= t_end or steps >= max_steps:
-            break
-    rep = status_report(carry.status, carry.clouds, model.opts.method)
-    if rep["code"] == OK and t < t_end and not silent:
-        rep = {"code": -1, "name": f"step limit {max_steps} reached at t = {t:.6g} < t_end",
-               "step": steps, "time": t, "cloud": -1, "quantity": "dt", "value": 0.0,
-               "method": model.opts.method}
+    from .driver import drive, final_report, initial_capacity
+    model = initial_capacity(setup.model, setup.clouds)
+    halt = None if model.check else (lambda c: silent_state(c.clouds, float(c.t)))
+    d = drive(init_carry(setup.clouds), model, setup.params, limit=max_steps,
+              chunk_steps=chunk_steps, block=block, max_reallocations=max_reallocations,
+              halt=halt)
+    carry, model = d.carry, d.model
+    t, steps = float(carry.t), int(carry.step)
+    rep = final_report(carry.status, carry.clouds, model, t=t,
+                       t_end=t if d.halted else float(model.t_end), steps=steps,
+                       limit=max_steps, reallocations=d.reallocations,
+                       method=model.opts.method)
     rep["k_half"], rep["n_extra"] = model.k_half, model.n_extra
     return carry.clouds, t, steps, rep
 
@@ -298,4 +287,5 @@ def summarise(outcomes, max_density_ratio: float = math.inf) -> dict:
 
 
 def status_name(code: int) -> str:
-    return STATUS_NAMES.get(code, "step limit")
+    """The words of a status code (:class:`pecm_jax.status.Code`)."""
+    return Code(code).text

@@ -41,7 +41,6 @@ import dataclasses
 import json
 import math
 import sys
-import time
 from pathlib import Path
 from typing import Sequence
 
@@ -49,11 +48,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .integrate import OK, OVERFLOW, advance, init_carry
+from .integrate import init_carry
 from .metrics import FIELDS, errors
-from .progress import BY_FRACTION, move_to
+from .progress import BY_FRACTION
 from .progress import bar as progress_bar
-from .driver import Result, estimate_steps, initial_capacity, status_report
+from .driver import Result, drive, estimate_steps, fetch, final_report, initial_capacity
 
 __all__ = ["sweep", "SweepResult", "init_distributed", "stack_setups", "resolution_setups", "member_errors",
            "observed_order", "plot_order", "order_table", "add_cli"]
@@ -127,22 +126,6 @@ def stack_setups(setups, pad_to: int | None = None, k_half: int | None = None,
             jax.tree_util.tree_map(stack, *[s.params for s in setups]))
 
 
-def _batched_chunk():
-    def f(carry, model, params, n_blocks, block):
-        one = lambda c, m, p: advance(c, m, p, n_blocks, block)[0]
-        return jax.vmap(one)(carry, model, params)
-    return jax.jit(f, static_argnames=("n_blocks", "block"))
-
-
-_BCHUNK = _batched_chunk()
-_COMPILED: dict = {}    # compiled batched chunks by input signature (reused across sweeps)
-
-
-def _signature(tree, *extra):
-    leaves, treedef = jax.tree_util.tree_flatten(tree)
-    return (treedef, tuple((a.shape, jnp.dtype(a.dtype).name) for a in leaves)) + extra
-
-
 def _mesh_sharding(n_dev):
     from jax.sharding import Mesh, NamedSharding, PartitionSpec
     mesh = Mesh(np.asarray(jax.devices()[:n_dev]), ("batch",))
@@ -157,17 +140,6 @@ def _put(tree, sharding):
         a = np.asarray(a)
         return jax.make_array_from_callback(a.shape, sharding, lambda idx: a[idx])
     return jax.tree_util.tree_map(put, tree)
-
-
-def _fetch(tree):
-    """Host NumPy copies of (possibly multi-process) global arrays: the whole array in every
-    process (``process_allgather`` when a process does not hold all of it)."""
-    def get(a):
-        if getattr(a, "is_fully_addressable", True):
-            return np.asarray(a)
-        from jax.experimental import multihost_utils
-        return np.asarray(multihost_utils.process_allgather(a, tiled=True))
-    return jax.tree_util.tree_map(get, tree)
 
 
 def init_distributed(coordinator: str, num_processes: int, process_id: int, *,
@@ -228,61 +200,33 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
     n_orig = [int(np.asarray(s.clouds.active).sum()) for s in setups]
     est = [estimate_steps(s) for s in setups]
     limit = max_steps or (100 * max(est) + 100)
-    t_end = np.asarray(model.t_end)
     carry = jax.vmap(init_carry)(clouds)
     sharding = _mesh_sharding(n_dev) if shard else None
     if sharding is not None:
         carry, model, params = (_put(a, sharding) for a in (carry, model, params))
-    n_blocks = max(1, chunk_steps // block)
-    compile_time, realloc, steps_run = 0.0, 0, 0
     bar = progress_bar(1.0, f"{label}/{model.opts.method} x{nm}", progress,
                        bar_format=BY_FRACTION)
-    wall0 = time.perf_counter()
-    while True:
-        key = _signature((carry, model, params), n_blocks, block, n_dev)
-        if key not in _COMPILED:
-            tc = time.perf_counter()
-            _COMPILED[key] = _BCHUNK.lower(carry, model, params, n_blocks, block).compile()
-            compile_time += time.perf_counter() - tc
-        new = _COMPILED[key](carry, model, params)
-        codes = _fetch(new.status.code)
-        if np.any(codes == OVERFLOW) and realloc < max_reallocations:
-            need = int(np.max(np.where(codes == OVERFLOW, _fetch(new.status.value), 0)))
-            realloc += 1
-            model = model.reallocated(need)
-            continue
-        carry = new
-        steps_run += n_blocks * block
-        t, steps = _fetch((carry.t, carry.step))
-        frac = float(np.min(np.where(codes == OK, t / t_end, 1.0)))
-        move_to(bar, frac, steps=int(steps.max()))
-        done = (t >= t_end) | (codes != OK) | (steps >= limit)
-        if np.all(done):
-            break
+    d = drive(carry, model, params, limit=limit, chunk_steps=chunk_steps, block=block,
+              batched=True, max_reallocations=max_reallocations, bar=bar)
     bar.close()
-    jax.block_until_ready(carry)
-    wall = time.perf_counter() - wall0 - compile_time
-    host = _fetch(carry)
+    model, realloc = d.model, d.reallocations
+    wall, compile_time = d.wall_time, d.compile_time
+    host = fetch(d.carry)
     results = []
     for i, s in enumerate(setups):
         take = lambda a: a[i]
         cl = jax.tree_util.tree_map(lambda a: jnp.asarray(a[i][: n_orig[i]]), host.clouds)
         st = jax.tree_util.tree_map(take, host.status)
-        rep = status_report(st, cl, s.model.opts.method)
         ti, si = float(host.t[i]), int(host.step[i])
-        te = float(s.model.t_end)
-        if rep["code"] == OVERFLOW:
-            rep["name"] += f" (capacity {model.n_extra} extra pairs after {realloc} reallocations)"
-        elif rep["code"] == OK and ti < te:
-            rep = {"code": -1, "name": f"step limit {limit} reached at t = {ti:.6g} < t_end",
-                   "step": si, "time": ti, "cloud": -1, "quantity": "dt", "value": 0.0,
-                   "method": s.model.opts.method}
+        rep = final_report(st, cl, model, t=ti, t_end=float(s.model.t_end), steps=si,
+                           limit=limit, reallocations=realloc, method=s.model.opts.method)
         msetup = dataclasses.replace(s, model=dataclasses.replace(
             s.model, k_half=model.k_half, n_extra=model.n_extra))
         results.append(Result(setup=msetup, clouds=cl, t=ti, steps=si, status=rep,
-                              wall_time=wall, compile_time=compile_time, k_half=model.k_half))
+                              wall_time=wall, compile_time=compile_time, k_half=model.k_half,
+                              n_extra=model.n_extra, reallocations=realloc))
     return SweepResult(results=results, wall_time=wall, compile_time=compile_time,
-                       steps_run=steps_run, n_devices=n_dev, k_half=model.k_half,
+                       steps_run=d.steps_run, n_devices=n_dev, k_half=model.k_half,
                        reallocations=realloc)
 
 

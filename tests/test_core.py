@@ -4,6 +4,7 @@ import copy
 import dataclasses
 import importlib
 import importlib.machinery
+import json
 
 import jax
 import jax.numpy as jnp
@@ -12,6 +13,7 @@ import pytest
 
 import pecm_jax as pj
 from pecm_jax.integrate import init_carry, step
+from pecm_jax import stress
 from pecm_jax.kernels import CubicSpline
 from pecm_jax.scheme import eos
 
@@ -156,6 +158,27 @@ def test_neighbour_overflow_reallocates_or_raises(monkeypatch):
     monkeypatch.setattr(run_module, "MAX_EXTRA", 64)
     with pytest.raises(pj.SimulationError, match="memory bound of 64"):
         pj.run(pj.build(pj.load_scene("model3"), "rkpm", dx=2e-3))
+
+
+def test_one_driver_shares_compiled_programs_and_reports_status_by_name():
+    """run and the stress matrix's run_one go through one loop (driver.drive) and one cache of
+    compiled chunks: the second run of a shape compiles nothing and both give the same bits.
+    The status is a Code with its words, written to JSON as the integer."""
+    from pecm_jax.status import Code
+    s = pj.build(pj.load_scene("model1"), "pecm", dx=4e-3)
+    r1, r2 = pj.run(s), pj.run(s)
+    assert r2.compile_time == 0.0
+    clouds, t, steps, rep = stress.run_one(s, 10**6, chunk_steps=500, block=50)
+    assert t == r1.t and steps == r1.steps
+    for k in ("x", "v", "rho", "e"):
+        assert np.array_equal(np.asarray(getattr(clouds, k)), np.asarray(getattr(r1.clouds, k)))
+    assert rep["code"] is Code.OK and r1.status["code"] is Code.OK and pj.describe(rep) == "ok"
+    assert json.loads(json.dumps(r1.status)) == {"code": 0, "name": "ok"}
+    # a step limit is a status of its own, named and described
+    short = pj.run(s, max_steps=10, chunk_steps=10, block=10, on_error="return")
+    assert short.status["code"] is Code.STEP_LIMIT and short.steps == 10
+    assert pj.describe(short.status).startswith("PECM run stopped at step 10") \
+        and "step limit 10" in pj.describe(short.status)
 
 
 def test_the_driver_module_is_not_shadowed_by_the_run_function():

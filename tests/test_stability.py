@@ -21,6 +21,7 @@ from conftest import fake_terminal
 from pecm_jax import integrate as I
 from pecm_jax import stress as S
 from pecm_jax.driver import advance_chunk, status_report
+from pecm_jax.status import Code
 
 N_TEST = 30          # clouds per district in these tests: 2 x (30 + 4) = 68 slots, padded to 128
 
@@ -235,7 +236,7 @@ def test_a_nan_scheme_parameter_is_silent_without_diagnostics_and_stopped_with_t
     if check:
         assert o.cls == "stopped" and counts["stopped"] == 1 and counts["silent"] == 0
         assert o.status["code"] == I.NONFINITE and o.status["step"] == 0
-        assert o.status["name"] == I.STATUS_NAMES[I.NONFINITE]
+        assert o.status["name"] == Code.NONFINITE.text
     else:
         assert o.cls == "silent" and counts["silent"] == 1 and counts["completed"] == 0
         assert o.status["code"] == I.OK and o.steps > 0        # nothing refused it
