@@ -28,7 +28,8 @@ from .state import Clouds, MaterialTable  # noqa: E402
 from .exact import ExactSolverError, RiemannSolution, solve  # noqa: E402
 from .metrics import errors, errors_against  # noqa: E402
 from .smooth import SimpleWave, get_smooth  # noqa: E402
-from .sweep import SweepResult, member_errors, observed_order, resolution_setups  # noqa: E402
+from .sweep import SweepResult  # noqa: E402
+from .order import member_errors, observed_order, resolution_setups  # noqa: E402
 from .calibrate import CalibrationResult, TrainScene, load_params, save_params  # noqa: E402
 from .paper import reproduce  # noqa: E402
 from .io import save_result  # noqa: E402

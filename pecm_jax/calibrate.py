@@ -161,11 +161,10 @@ def prepare(spec: TrainScene | str, params: dict | None = None, *, block: int = 
         raise ValueError(f"calibration scene {spec.scene} (dx={dx:.4g}) does not run at the "
                          f"initial parameters: {describe(res.status)}")
     setup = res.setup      # with the neighbour capacity the run needed
-    # The loss runs without the runtime diagnostics (they
-    # add ~40 % to the reverse-mode compile; a failed run shows as a non-finite loss or t < t_end
-    # instead), with the two stages of a step traced one after the other and the window offsets
-    # summed by one vmapped body (reverse mode faster and a much shorter compile than through
-    # the two-trip loop and unrolled columns; same values to round-off).
+    # The loss runs without the runtime diagnostics (a failed run shows as a non-finite loss or
+    # t < t_end instead), with the two stages of a step traced one after the other and the
+    # window offsets summed by one vmapped body: the same values to round-off, and the
+    # reverse-mode program docs/calibration.md measures.
     model = dataclasses.replace(setup.model, check=False, unroll_stages=True, pair_loop="vmapped")
     n_steps = int(math.ceil(margin * res.steps / block)) * block
     real = np.asarray(setup.clouds.real)

@@ -99,7 +99,7 @@ def _cmd_paper(args):
 
 # Modules that add their own subcommand: each defines ``add_cli(subparsers)`` which adds a parser
 # and sets ``fn`` (a function of the parsed args returning an exit code).
-_PLUGINS: tuple[str, ...] = ("sweep", "calibrate")
+_PLUGINS: tuple[str, ...] = ("order", "calibrate")
 
 
 def make_parser():

@@ -91,8 +91,8 @@ class Frame:
 
     ``loop``: how the window offsets are traced — ``'unrolled'`` (one fused vector loop per
     offset, summed in a fixed order) or ``'vmapped'`` (one vmapped body over the offsets; what
-    reverse-mode calibration traces). (The partner columns stacked into ``(K, N)`` arrays, one
-    loop for all offsets, measured 1.4–2.8× slower than unrolled on the CPU; docs/performance.md.)"""
+    reverse-mode calibration traces). The layouts not kept, and their measured costs, are in
+    docs/performance.md."""
 
     def __init__(self, pairs: Pairs, fields: dict, loop: str):
         if loop not in ("unrolled", "vmapped"):
@@ -130,8 +130,7 @@ class Frame:
 
     def _extra(self, term):
         """Σ_j of ``term`` over the extra pairs: both clouds of each pair gathered, the terms
-        summed onto the clouds by segment sums (one per output; a single scatter of the
-        stacked outputs measured slower on the CPU, and so did one gather of stacked fields)."""
+        summed onto the clouds by segment sums, one per output."""
         i, j, m = self.pairs.extra_directed()
         out = term(Side(lambda k: self.fields[k][i]), Side(lambda k: self.fields[k][j]), m)
         seg = lambda a: jax.ops.segment_sum(jnp.where(m, a, 0.0), i, num_segments=self.n)

@@ -50,9 +50,8 @@ class Model(eqx.Module):
     and ``pair_loop`` (how the engine loops over the window, :func:`pecm_jax.engine.rates`)
     are static.
     ``unroll_stages`` (static) traces the two stages of a step one after the other instead of
-    through a two-trip loop: the same values and a larger program, and reverse mode is faster
-    (Model 1, N = 2000, 200 steps, vmapped pair loops: 1.8 s against 2.2 s with the loop, whose
-    trips are checkpointed; calibration uses it, see docs/performance.md).
+    through a two-trip loop: the same values and a larger program, without the loop's
+    checkpointed trips in reverse mode; calibration uses it (costs in docs/performance.md).
     """
 
     mats: MaterialTable
@@ -216,8 +215,7 @@ def step(carry: Carry, model: Model, params: Params) -> Carry:
         new, overflow, first_over, need = stage(1, stage(0, init))
     else:
         # each trip checkpointed: reverse mode then stacks one state per trip, not every
-        # intermediate of the rates (value_and_grad of 200 steps, Model 1 at N = 2000, traced as
-        # here: 8.6 -> 3.1 s, compile 48 -> 24 s; forward runs unaffected)
+        # intermediate of the rates (forward runs unaffected)
         new, overflow, first_over, need = jax.lax.fori_loop(0, 2, jax.checkpoint(stage), init)
 
     dt0 = jnp.where(carry.step == 0, dt_cfl, carry.dt0)
@@ -245,9 +243,8 @@ def advance(carry: Carry, model: Model, params: Params, n_blocks: int, block: in
     """
 
     # Each step is checkpointed too: reverse mode then keeps one carry per step of the block
-    # being differentiated instead of every intermediate of every step (value_and_grad of 1000
-    # steps at N = 256: 4.9 s with block 50, against 9.2 s with block 10 without it; forward
-    # runs are unaffected).
+    # being differentiated instead of every intermediate of every step (forward runs are
+    # unaffected).
     one = jax.checkpoint(lambda cc: step(cc, model, params))
 
     @jax.checkpoint
@@ -268,9 +265,8 @@ def simulate(clouds: Clouds, model: Model, params: Params, n_steps: int, block: 
     (rounded up to whole blocks); steps after t_end are frozen no-ops. Check
     ``carry.t == model.t_end`` and ``carry.status.code == 0`` on the result.
 
-    For reverse mode, trace it as :mod:`pecm_jax.calibrate` does — ``model`` with
-    ``unroll_stages=True`` and the tracing inside :func:`pecm_jax.calibrate.vmapped_pair_loops`
-    — which measured 1.4–1.6× faster than tracing it as is (docs/performance.md)."""
+    For reverse mode, trace it as :mod:`pecm_jax.calibrate` does: ``model`` with
+    ``unroll_stages=True`` and ``pair_loop='vmapped'`` (costs in docs/performance.md)."""
     n_blocks = max(1, -(-int(n_steps) // int(block)))
     carry, _ = advance(init_carry(clouds), model, params, n_blocks, block)
     return carry

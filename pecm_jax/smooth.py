@@ -160,7 +160,7 @@ class SimpleWave:
         clouds = eqx.tree_at(lambda cl: (cl.v, cl.rho, cl.e, cl.m), c,
                              (sel(f["v"], c.v), sel(f["rho"], c.rho), sel(f["e"], c.e),
                               sel(f["rho"] * dxv, c.m)))
-        # the exact solution rides along, for pecm_jax.sweep.exact_of
+        # the exact solution rides along, for pecm_jax.order.exact_of
         return dataclasses.replace(setup, clouds=clouds, smooth=self)
 
 

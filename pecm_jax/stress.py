@@ -258,9 +258,8 @@ def run_cases(cases, method: str, *, n_per_district: int = 100, step_factor: int
     """Run ``cases`` with ``method`` one after another and classify each (:class:`Outcome`),
     with the runtime diagnostics on (``check=True``) or off (what the scheme itself produces).
 
-    All cases of a matrix have one padded shape, so they share one compiled chunk (a plain
-    loop: batching them with ``jax.vmap`` measured slower per case on the CPU, see
-    docs/stability.md). ``progress``: a bar of the cases (:func:`pecm_jax.progress.bar`: on a
+    All cases of a matrix have one padded shape, so they share one compiled chunk; they run
+    one after another (batching them with ``jax.vmap`` is not used: docs/stability.md). ``progress``: a bar of the cases (:func:`pecm_jax.progress.bar`: on a
     terminal, never with ``False``)."""
     opts = tuple(sorted((options or {}).items()))
     out = []

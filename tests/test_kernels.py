@@ -9,7 +9,7 @@ import pytest
 
 import pecm_jax as pj
 from pecm_jax.kernels import KERNELS, CubicSpline, WendlandC2, get_kernel
-from pecm_jax.sweep import member_errors
+from pecm_jax.order import member_errors
 
 ALL = [CubicSpline(), WendlandC2()]
 

@@ -18,7 +18,8 @@ from conftest import fake_terminal, run_notebook
 from pecm_jax.driver import run
 from pecm_jax.scene import SceneError, build, load_scene
 from pecm_jax.smooth import SimpleWave
-from pecm_jax.sweep import member_errors, observed_order, resolution_setups, stack_setups, sweep
+from pecm_jax.order import member_errors, observed_order, resolution_setups
+from pecm_jax.sweep import stack_setups, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK = ROOT / "notebooks" / "order_and_cost.ipynb"
@@ -100,7 +101,8 @@ def test_stacking_pads_with_inactive_clouds_and_checks_members():
 _SHARD_SCRIPT = textwrap.dedent("""
     import json, numpy as np, jax, pecm_jax
     from pecm_jax.scene import load_scene
-    from pecm_jax.sweep import sweep, resolution_setups
+    from pecm_jax.order import resolution_setups
+    from pecm_jax.sweep import sweep
     sc = load_scene("model1").replace(t_end=5e-7)
     setups = resolution_setups(sc, "pecm", [4e-3, 3e-3, 2e-3])   # 3 members on 4 devices
     a = sweep(setups, shard=True, progress=False)
@@ -130,7 +132,9 @@ def test_sharded_sweep_over_four_host_devices_matches_unsharded():
 _MULTIPROCESS_SCRIPT = textwrap.dedent("""
     import dataclasses, json, sys, numpy as np
     import pecm_jax
-    from pecm_jax.sweep import init_distributed, sweep, resolution_setups
+    from pecm_jax.distributed import init_distributed
+    from pecm_jax.order import resolution_setups
+    from pecm_jax.sweep import sweep
     pid, port, out = int(sys.argv[1]), sys.argv[2], sys.argv[3]
     init_distributed(f"127.0.0.1:{port}", 2, pid, local_devices=2)
     import jax
