@@ -4,7 +4,12 @@ and float32. Compile time is reported separately. Prints a Markdown table.
 
     python benchmarks/step_cost.py [--sizes 1000 10000 100000] [--steps 40] [--repeats 5]
         [--methods pecm rkpm] [--precisions f64 f32] [--k-half K] [--no-check] [--options JSON]
-        [--preset NAME]
+        [--preset NAME [--ablate KEY=VALUE ...]]
+
+``--ablate`` measures what one ingredient of a preset costs: the run uses the preset's options,
+numerics (n_c, h0_over_dx) and parameters with each KEY=VALUE put in place of the preset's (a
+variant the preset itself refuses, for measurement only), e.g. ``--preset accurate --ablate
+reconstruct=off`` or ``--ablate n_c=0``.
 
 The scene is paper Model 1 (shocked, two districts) laid out over a fixed 0.1 m domain so that N
 is set exactly; the run is far from t_end, so every step is a real step. The figure is the best
@@ -25,12 +30,26 @@ import pecm_jax as pj
 from pecm_jax.integrate import advance, init_carry
 
 
+def ablated(scene, preset, ablate, options=None):
+    """(scene, options, params) of ``preset`` with the ``ablate`` items in place of its own,
+    to be built without the preset."""
+    pre = pj.get_preset(preset)
+    numerics = {k: type(v)(ablate.get(k, v)) for k, v in pre.numerics.items()}
+    opts = {**pre.options, **(options or {}),
+            **{k: v for k, v in ablate.items() if k not in pre.numerics}}
+    return scene.replace(**numerics), opts, dict(pre.params)
+
+
 def measure(n, method, precision, steps, repeats, check=True, k_half=None, options=None,
-            preset=None):
+            preset=None, ablate=None):
     warnings.simplefilter("ignore")
     sc = pj.load_scene("model1").replace(domain=(-0.05, 0.05))
+    params = None
+    if ablate:
+        sc, options, params = ablated(sc, preset, ablate, options)
+        preset = None
     s = pj.build(sc, method, dx=0.1 / n, precision=precision, t_end=1.0, check=check,
-                 k_half=k_half, options=options, preset=preset)
+                 k_half=k_half, options=options, preset=preset, params=params)
     carry = init_carry(s.clouds)
     block = 10
     nb = max(1, steps // block)
@@ -64,13 +83,20 @@ def main(argv=None):
     ap.add_argument("--options", default=None,
                     help='scheme options as JSON, e.g. \'{"kernel_h": "h_ij"}\'')
     ap.add_argument("--preset", default=None, help="a scheme preset (pecm_jax.presets)")
+    ap.add_argument("--ablate", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="with --preset: the preset with these options/numerics in place of "
+                         "its own (e.g. reconstruct=off n_c=0)")
     args = ap.parse_args(argv)
     import json
     options = json.loads(args.options) if args.options else None
+    if args.ablate and not args.preset:
+        ap.error("--ablate needs --preset")
+    ablate = dict(a.split("=", 1) for a in args.ablate)
     print(f"# step cost: jax {jax.__version__}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, devices {jax.devices()}, diagnostics "
           f"{'off' if args.no_check else 'on'}, k_half {args.k_half or 'default'}, options "
-          f"{options or 'default'}, preset {args.preset or 'default'}")
+          f"{options or 'default'}, preset {args.preset or 'default'}"
+          + (f", ablated {ablate}" if ablate else ""))
     print("| N (incl. ghosts) | method | precision | M cloud-steps/s | ms/step | compile s |")
     print("|---:|---|---|---:|---:|---:|")
     for n in args.sizes:
@@ -79,7 +105,8 @@ def main(argv=None):
             for prec in args.precisions:
                 n_all, rate, tc, per = measure(n, method, prec, steps, args.repeats,
                                                check=not args.no_check, k_half=args.k_half,
-                                               options=options, preset=args.preset)
+                                               options=options, preset=args.preset,
+                                               ablate=ablate)
                 print(f"| {n_all} | {method} | {prec} | {rate / 1e6:.2f} | {per * 1e3:.3f} | "
                       f"{tc:.2f} |", flush=True)
 
