@@ -85,21 +85,22 @@ class Result:
 
 def _chunk_fn():
     def f(carry, model, params, n_blocks, block, save):
-        return advance(carry, model, params, n_blocks, block, save)
+        return advance(carry, model, params, n_blocks, block, save, early_exit=not save)
     return jax.jit(f, static_argnames=("n_blocks", "block", "save"))
 
 
 def _batched_chunk_fn():
     def f(carry, model, params, n_blocks, block, save):
-        one = lambda c, m, p: advance(c, m, p, n_blocks, block, save)
+        one = lambda c, m, p: advance(c, m, p, n_blocks, block, save, early_exit=not save)
         return jax.vmap(one)(carry, model, params)
     return jax.jit(f, static_argnames=("n_blocks", "block", "save"))
 
 
 advance_chunk = _chunk_fn()
 """The driver's chunk, jitted: ``advance_chunk(carry, model, params, n_blocks, block, save)``
-is :func:`pecm_jax.integrate.advance` (``n_blocks`` scan blocks of ``block`` steps; with
-``save``, the state after every block)."""
+is :func:`pecm_jax.integrate.advance` (``n_blocks`` blocks of ``block`` steps). With ``save``
+it returns the state after every block; without, it stops after the block in which the run
+ended (``early_exit``) and returns the number of blocks run."""
 
 batched_chunk = _batched_chunk_fn()
 """:data:`advance_chunk` vmapped over a leading batch axis of carry, model and params."""
@@ -186,7 +187,7 @@ def drive(carry, model, params, *, limit, chunk_steps: int = 500, block: int = 5
                 model = grown
                 continue
         carry = new
-        steps_run += n_blocks * block
+        steps_run += (n_blocks if save else int(np.max(fetch(out)))) * block
         if on_chunk is not None:
             on_chunk(carry, out)
         t, steps = (np.atleast_1d(a) for a in fetch((carry.t, carry.step)))

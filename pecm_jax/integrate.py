@@ -235,11 +235,16 @@ def step(carry: Carry, model: Model, params: Params) -> Carry:
 
 
 def advance(carry: Carry, model: Model, params: Params, n_blocks: int, block: int,
-            save: bool = False):
+            save: bool = False, early_exit: bool = False):
     """``n_blocks × block`` steps: an outer ``lax.scan`` over ``jax.checkpoint``-ed inner scans.
 
     Returns ``(carry, snapshots)``; with ``save`` the snapshots are the carry's clouds and time
     after every block (leading axis ``n_blocks``), else ``None``.
+
+    ``early_exit`` (forward only, without ``save``): the outer loop is a ``lax.while_loop`` that
+    stops after the first block at whose end the run is done (t_end reached or a step refused),
+    so the frozen steps of the chunk's remaining blocks are not executed; the state is the same.
+    Returns ``(carry, blocks run)``. Not reverse-differentiable (a while loop).
     """
 
     # Each step is checkpointed too: reverse mode then keeps one carry per step of the block
@@ -251,6 +256,18 @@ def advance(carry: Carry, model: Model, params: Params, n_blocks: int, block: in
     def inner(c):
         c, _ = jax.lax.scan(lambda cc, _: (one(cc), None), c, None, length=block)
         return c
+
+    if early_exit:
+        if save:
+            raise ValueError("advance: early_exit cannot save the state after every block")
+
+        def more(state):
+            i, c = state
+            return (i < n_blocks) & (c.t < model.t_end) & (c.status.code == OK)
+
+        n_run, carry = jax.lax.while_loop(more, lambda s: (s[0] + 1, inner(s[1])),
+                                          (jnp.asarray(0, jnp.int32), carry))
+        return carry, n_run
 
     def outer(c, _):
         c = inner(c)
