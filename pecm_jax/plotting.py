@@ -1,22 +1,41 @@
 """Figures in the paper's layout: ρ, v, p, e against x, clouds coloured by district, the exact
-solution as a line beneath them."""
+solution as a line beneath them.
+
+The constants here are shared by every figure of the package (:func:`plot_results` and
+:mod:`pecm_jax.paper`'s figures and animations): the field labels (:data:`FIELDS`, long, and
+:data:`PANEL_FIELDS`, symbol and unit), :data:`FIELD_SYMBOL`, the district colours (left blue,
+right red), the method markers (PECM circles, RKPM crosses) and the log-scale rule
+(:func:`log_scale`: values spanning more than three decades).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_result", "plot_results"]
+__all__ = ["plot_result", "plot_results", "FIELDS", "PANEL_FIELDS", "FIELD_SYMBOL", "FIELD_UNIT",
+           "DISTRICT_COLORS", "METHOD_MARKERS", "LOG_RATIO", "log_scale"]
 
+FIELD_SYMBOL = {"rho": "ρ", "v": "v", "p": "p", "e": "e"}
+FIELD_UNIT = {"rho": "kg/m³", "v": "m/s", "p": "Pa", "e": "J/kg"}
+# (key, axis label): long labels, and the paper's short ones (symbol [unit])
 FIELDS = (("rho", "density [kg/m³]"), ("v", "velocity [m/s]"), ("p", "pressure [Pa]"),
           ("e", "specific internal energy [J/kg]"))
+PANEL_FIELDS = tuple((k, f"{FIELD_SYMBOL[k]} [{FIELD_UNIT[k]}]") for k, _ in FIELDS)
 DISTRICT_COLORS = ("tab:blue", "tab:red")
 METHOD_MARKERS = {"pecm": "o", "rkpm": "x"}
+LOG_RATIO = 1e3            # a panel is drawn on a log scale when max / min exceeds this
 
 
-def _log_panel(values) -> bool:
-    v = np.asarray(values)
-    v = v[np.isfinite(v) & (v > 0)]
-    return v.size > 0 and v.max() / max(v.min(), 1e-300) > 1e3
+def log_scale(values, *, all_positive: bool = True) -> bool:
+    """Whether a panel of ``values`` is drawn on a log scale: the finite values span more than
+    :data:`LOG_RATIO` (max / min). ``all_positive``: every finite value must be positive (else
+    ``False``); otherwise only the positive values count."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    if all_positive:
+        return v.size > 0 and bool(np.all(v > 0)) and v.max() / v.min() > LOG_RATIO
+    v = v[v > 0]
+    return v.size > 0 and v.max() / max(v.min(), 1e-300) > LOG_RATIO
 
 
 def plot_results(results, path=None, title=None, exact=True, labels=None, n_exact=2000):
@@ -60,7 +79,7 @@ def plot_results(results, path=None, title=None, exact=True, labels=None, n_exac
                         mfc="none" if ri else None, color=DISTRICT_COLORS[d], alpha=0.85,
                         label=f"{name} {'left' if d == 0 else 'right'}", zorder=2 + ri)
             vals.append(f[key])
-        if key == "rho" and _log_panel(np.concatenate(vals)):
+        if key == "rho" and log_scale(np.concatenate(vals), all_positive=False):
             ax.set_yscale("log")
         ax.set_xlabel("x [m]")
         ax.set_ylabel(lab)
