@@ -97,6 +97,45 @@ def test_paper_animate_writes_a_gif_of_the_snapshot_times(tmp_path, monkeypatch)
         paper.animate_case([cr], tmp_path / "m.png")
 
 
+def test_a_scene_file_added_to_the_scenes_folder_is_a_case(tmp_path, monkeypatch):
+    """The cases are derived from the scene files: a new file in the scenes folder is a case of
+    its own name, titled by its description, spacing scaled from its own (dx rule 'scaled'),
+    outside the default cases; the shipped cases stay as they are, first."""
+    from pecm_jax import scene
+    from pecm_jax.paper import cases
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    for p in scene.SCENE_DIR.glob("*.toml"):
+        shutil.copy(p, folder / p.name)
+    text = (scene.SCENE_DIR / "sod.toml").read_text()
+    assert text.count("description = ") == 1
+    text = text.replace(text[text.index("description = "):].splitlines()[0],
+                        'description = "A new tube (Sod under another name)"')
+    (folder / "newtube.toml").write_text(text)
+    monkeypatch.setattr(scene, "SCENE_DIR", folder)
+    got = cases.derive_cases()
+    assert list(got) == list(paper.CASES) + ["newtube"]
+    assert all(got[k] == c for k, c in paper.CASES.items())
+    new = got["newtube"]
+    assert new == paper.Case("newtube", "newtube", "scaled", None,
+                             "A new tube (Sod under another name)")
+    assert "newtube" not in paper.DEFAULT_CASES
+    setup = paper.case_setup(new, "pecm", 2e-3)
+    assert setup.scene.name == "newtube" and setup.scene.dx == pytest.approx(2 * 2.5e-3)
+    assert setup.n_real == 200                    # Sod's [-0.5, 0.5] at 5 mm
+
+    # a folder other than the shipped one: the case refers to its file by path; no description:
+    # the file name is the title
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "tube2.toml").write_text("\n".join(
+        line for line in text.splitlines() if not line.startswith("description")))
+    got = cases.derive_cases(other)
+    assert list(got) == ["tube2"] and got["tube2"].title == "tube2"
+    assert got["tube2"].scene == str(other / "tube2.toml")
+    assert paper.case_setup(got["tube2"], "rkpm", 1e-3).scene.name == "tube2"
+
+
 def test_notebook_runs_in_fast_mode():
     text = run_notebook(NOTEBOOK, {"PECM_NOTEBOOK_FAST": "1"})
     assert "DX = 4 mm" in text

@@ -109,7 +109,7 @@ def case_setup(case: Case | str, method: str, dx: float = REFERENCE_DX, params: 
     from ..scene import build, load_scene
     case = CASES[case] if isinstance(case, str) else case
     scene = load_scene(case.scene)
-    if case.name != case.scene:
+    if scene.name != case.name:       # sod720; a scene file named otherwise inside
         scene = scene.replace(name=case.name)
     spacing = case.spacing(scene, dx)
     if scene.domain is None:
