@@ -69,6 +69,7 @@ from scipy.integrate import solve_ivp  # noqa: E402
 from scipy.optimize import brentq  # noqa: E402
 
 from .materials import EOS, Material, check_state  # noqa: E402
+from .tables import markdown  # noqa: E402
 
 __all__ = ["Wave", "RiemannSolution", "solve", "ExactSolverError", "ODE_RTOL", "paper_model", "paper_models", "sod", "noh",
            "REGION_NAMES", "summary_markdown", "main"]
@@ -1097,14 +1098,13 @@ def noh() -> RiemannSolution:
 
 def summary_markdown(solutions: dict) -> str:
     """Markdown tables (star states; waves) for {label: RiemannSolution}."""
-    rows = ["| case | p* (Pa) | u* (m/s) | ρ*L | ρ*R | e*L (J/kg) | e*R (J/kg) | vacuum |",
-            "|---|---:|---:|---:|---:|---:|---:|---|"]
-    for lab, s in solutions.items():
-        vac = (f"yes: u_free = {s.u_free_L:.6g} / {s.u_free_R:.6g}" if s.vacuum else "no")
-        rows.append(f"| {lab} | {s.p_star:.8g} | {s.u_star:.8g} | {s.rho_star_L:.8g} | "
-                    f"{s.rho_star_R:.8g} | {s.e_star_L:.8g} | {s.e_star_R:.8g} | {vac} |")
-    rows += ["", "| case | left wave (head / tail speed) | middle | right wave (head / tail) "
-             "| min / max speed |", "|---|---|---|---|---|"]
+    stars = markdown(
+        ([lab, f"{s.p_star:.8g}", f"{s.u_star:.8g}", f"{s.rho_star_L:.8g}", f"{s.rho_star_R:.8g}",
+          f"{s.e_star_L:.8g}", f"{s.e_star_R:.8g}",
+          f"yes: u_free = {s.u_free_L:.6g} / {s.u_free_R:.6g}" if s.vacuum else "no"]
+         for lab, s in solutions.items()),
+        ["case", "p* (Pa)", "u* (m/s)", "ρ*L", "ρ*R", "e*L (J/kg)", "e*R (J/kg)", "vacuum"],
+        "lrrrrrrl")
 
     def wtxt(w):
         cav = ", cavitates" if w.cavitates else ""
@@ -1116,10 +1116,12 @@ def summary_markdown(solutions: dict) -> str:
             return f"none (characteristic {w.speed:.6g})"
         return f"{w.kind} {w.speed:.6g}"
 
-    for lab, s in solutions.items():
-        rows.append(f"| {lab} | {wtxt(s.waves[0])} | {wtxt(s.waves[1])} | {wtxt(s.waves[2])} | "
-                    f"{s.min_speed():.6g} / {s.max_speed():.6g} |")
-    return "\n".join(rows)
+    waves = markdown(([lab] + [wtxt(w) for w in s.waves[:3]]
+                      + [f"{s.min_speed():.6g} / {s.max_speed():.6g}"]
+                      for lab, s in solutions.items()),
+                     ["case", "left wave (head / tail speed)", "middle", "right wave (head / tail)",
+                      "min / max speed"])
+    return stars + "\n\n" + waves
 
 
 def main(argv=None) -> int:

@@ -33,6 +33,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+from .tables import markdown
+
 __all__ = ["FIELDS", "errors", "errors_against", "format_table"]
 
 FIELDS = ("rho", "v", "p", "e")
@@ -106,10 +108,6 @@ def errors_against(solution, t, x, rho, v, p, e, b, district, valid, **kw) -> di
 
 def format_table(err: dict) -> str:
     """Markdown table of an :func:`errors` result (one row per field and district)."""
-    lines = ["| field | district | L1 | Linf | L1_norm | Linf_norm |",
-             "|---|---|---:|---:|---:|---:|"]
-    for name, per in err.items():
-        for key, m in per.items():
-            vals = " | ".join(f"{float(np.asarray(m[k])):.4e}" for k in _METRICS)
-            lines.append(f"| {name} | {key} | {vals} |")
-    return "\n".join(lines)
+    return markdown(([name, key] + [f"{float(np.asarray(m[k])):.4e}" for k in _METRICS]
+                     for name, per in err.items() for key, m in per.items()),
+                    ["field", "district", "L1", "Linf", "L1_norm", "Linf_norm"], "llrrrr")
