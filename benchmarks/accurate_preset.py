@@ -34,6 +34,7 @@ import numpy as np
 
 import pecm_jax as pj
 from pecm_jax.metrics import errors_against
+from pecm_jax.tables import markdown_header, markdown_row
 
 ABLATION = {
     "accurate preset": {},
@@ -115,45 +116,47 @@ def main(argv=None):
                              ("Noh", "noh", None)):
         for preset in ("accurate", "paper"):
             res["tubes"][f"{label} / {preset}"] = measure(scene, dx, preset)
-    print("| problem / preset | steps | run [s] | L1_vol(ρ) | L1 ρ | L1 v | L1 p | L1 e |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    print(markdown_header(["problem / preset", "steps", "run [s]", "L1_vol(ρ)", "L1 ρ", "L1 v",
+                           "L1 p", "L1 e"], "l" + "r" * 7))
     for k, m in res["tubes"].items():
-        print(f"| {k} | {m['steps']} | {m['run_s']:.2f} | {m['l1_vol_rho']:.3e} | "
-              + " | ".join(f"{100 * m[f'l1_norm_{q}']:.2f} %" for q in ("rho", "v", "p", "e"))
-              + (f" (plateau ρ {m['plateau_rho']:.3f})" if "plateau_rho" in m else "") + " |")
+        cells = [k, m["steps"], f"{m['run_s']:.2f}", f"{m['l1_vol_rho']:.3e}"]
+        cells += [f"{100 * m[f'l1_norm_{q}']:.2f} %" for q in ("rho", "v", "p", "e")]
+        if "plateau_rho" in m:
+            cells[-1] += f" (plateau ρ {m['plateau_rho']:.3f})"
+        print(markdown_row(cells))
     for scene in ("noh", "sod"):
         for prec in ("f64", "f32"):
             res["conservation"][f"{scene} {prec}"] = energy_drift(scene, prec)
     res["model2"] = model2()
-    print("\n| isolated run | steps | Σ m(e + v²/2) relative change | Σ m v change |")
-    print("|---|---:|---:|---:|")
+    print("\n" + markdown_header(["isolated run", "steps", "Σ m(e + v²/2) relative change",
+                                  "Σ m v change"], "lrrr"))
     for k, m in res["conservation"].items():
-        print(f"| {k} | {m['steps']} | {m['energy_rel_change']:.2e} | {m['momentum_change']:.2e} |")
+        print(markdown_row([k, m["steps"], f"{m['energy_rel_change']:.2e}",
+                            f"{m['momentum_change']:.2e}"]))
     print(f"\nModel 2 (1 mm): max relative deviation ρ {res['model2']['max_rel_rho']:.1e}, "
           f"v {res['model2']['max_rel_v']:.1e}, p {res['model2']['max_rel_p']:.1e}")
     if args.calibrated:
         cal = json.loads(Path(args.calibrated).read_text())["params"]
         res["calibrated"] = {"params": cal, "held_back": {}}
-        print(f"\n| held back | uncalibrated L1_vol(ρ) | calibrated {cal} | max field L1, uncal. "
-              "| max field L1, cal. |")
-        print("|---|---:|---:|---:|---:|")
+        print("\n" + markdown_header(["held back", "uncalibrated L1_vol(ρ)", f"calibrated {cal}",
+                                      "max field L1, uncal.", "max field L1, cal."], "lrrrr"))
         for label, scene, dx in (("Sod720", "sod", 1 / 720), ("blast wave", "blastwave", None),
                                  ("Noh", "noh", None), ("Model 3", "model3", None),
                                  ("Model 4", "model4", None), ("Model 5", "model5", None)):
             a, b = measure(scene, dx), measure(scene, dx, params=cal)
             res["calibrated"]["held_back"][label] = {"uncalibrated": a, "calibrated": b}
             worst = lambda m: max(m[f"l1_norm_{q}"] for q in ("rho", "v", "p", "e"))
-            print(f"| {label} | {a['l1_vol_rho']:.4g} | {b['l1_vol_rho']:.4g} | "
-                  f"{100 * worst(a):.2f} % | {100 * worst(b):.2f} % |", flush=True)
+            print(markdown_row([label, f"{a['l1_vol_rho']:.4g}", f"{b['l1_vol_rho']:.4g}",
+                                f"{100 * worst(a):.2f} %", f"{100 * worst(b):.2f} %"]), flush=True)
     if not args.no_ablation:
-        print("\n| variant | Sod720 L1_vol(ρ) | Noh L1 ρ | Noh plateau ρ |")
-        print("|---|---:|---:|---:|")
+        print("\n" + markdown_header(["variant", "Sod720 L1_vol(ρ)", "Noh L1 ρ", "Noh plateau ρ"],
+                                     "lrrr"))
         for label, change in ABLATION.items():
             a = measure("sod", 1 / 720, change=change)
             b = measure("noh", change=change)
             res["ablation"][label] = {"sod720": a, "noh": b}
-            print(f"| {label} | {a['l1_vol_rho']:.3e} | {100 * b['l1_norm_rho']:.2f} % | "
-                  f"{b['plateau_rho']:.3f} |", flush=True)
+            print(markdown_row([label, f"{a['l1_vol_rho']:.3e}", f"{100 * b['l1_norm_rho']:.2f} %",
+                                f"{b['plateau_rho']:.3f}"]), flush=True)
     res["wall_s"] = round(time.perf_counter() - t0, 1)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

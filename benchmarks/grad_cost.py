@@ -113,27 +113,31 @@ def main(argv=None):
         print(json.dumps(_case(int(n), int(steps), mode, int(rep), int(block))))
         return
     import jax
+    from pecm_jax.tables import markdown_header, markdown_row
     print(f"# gradient cost: jax {jax.__version__}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores (shared), block {args.block}, best of {args.repeats}")
-    extra_h = " value_and_grad as `run` traces it s (ratio) |" if args.unrolled else ""
-    print("| N real (array) | steps | fwd s (run) | fwd s (as traced for grad) | value_and_grad s | ratio | "
-          "compile fwd / vg s | XLA temp fwd / vg MB | peak RSS fwd / vg MB | finite |" + extra_h)
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|" + ("---:|" if args.unrolled else ""))
+    headers = ["N real (array)", "steps", "fwd s (run)", "fwd s (as traced for grad)",
+               "value_and_grad s", "ratio", "compile fwd / vg s", "XLA temp fwd / vg MB",
+               "peak RSS fwd / vg MB", "finite"]
+    extra_h = ["value_and_grad as `run` traces it s (ratio)"] if args.unrolled else []
+    print(markdown_header(headers + extra_h, "r" * 9 + "l" + "r" * len(extra_h)))
     for n in args.sizes:
         for steps in args.steps:
             f = _run_sub(n, steps, "fwd", args.repeats, args.block)
             fv = _run_sub(n, steps, "fwd_cal", args.repeats, args.block)
             g = _run_sub(n, steps, "vg", args.repeats, args.block)
             ratio = g["time"] / min(f["time"], fv["time"])
-            extra = ""
+            extra = []
             if args.unrolled:
                 u = _run_sub(n, steps, "vg_run", args.repeats, args.block)
-                extra = f" {u['time']:.2f} ({u['time'] / min(f['time'], fv['time']):.1f}) |"
+                extra = [f"{u['time']:.2f} ({u['time'] / min(f['time'], fv['time']):.1f})"]
             mb = lambda b: f"{b / 2**20:.0f}" if b >= 0 else "?"
-            print(f"| {n} ({f['n_all']}) | {steps} | {f['time']:.2f} | {fv['time']:.2f} | "
-                  f"{g['time']:.2f} | {ratio:.2f} | {f['compile']:.0f} / {g['compile']:.0f} | "
-                  f"{mb(f['temp_bytes'])} / {mb(g['temp_bytes'])} | {mb(f['maxrss'])} / "
-                  f"{mb(g['maxrss'])} | {f['finite'] and g['finite']} |" + extra, flush=True)
+            print(markdown_row([f"{n} ({f['n_all']})", steps, f"{f['time']:.2f}",
+                                f"{fv['time']:.2f}", f"{g['time']:.2f}", f"{ratio:.2f}",
+                                f"{f['compile']:.0f} / {g['compile']:.0f}",
+                                f"{mb(f['temp_bytes'])} / {mb(g['temp_bytes'])}",
+                                f"{mb(f['maxrss'])} / {mb(g['maxrss'])}",
+                                f"{f['finite'] and g['finite']}"] + extra), flush=True)
 
 
 if __name__ == "__main__":

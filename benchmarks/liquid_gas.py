@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pecm_jax as pj
 from pecm_jax.metrics import errors_against
+from pecm_jax.tables import markdown_header, markdown_row
 
 HERE = Path(__file__).resolve().parent
 FIELDS = ("rho", "v", "p", "e")
@@ -44,8 +45,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     res = {}
-    print("| scene | preset | district | field | L1 at ΔX | L1 at ΔX/2 | falls | ≤ 5 % |")
-    print("|---|---|---|---|---:|---:|---|---|")
+    print(markdown_header(["scene", "preset", "district", "field", "L1 at ΔX", "L1 at ΔX/2",
+                           "falls", "≤ 5 %"], "llllrrll"))
     for scene in args.scenes:
         for preset in args.presets:
             a, b = errors(scene, args.dx, preset), errors(scene, args.dx / 2, preset)
@@ -56,9 +57,9 @@ def main(argv=None):
                     k = f"{q}/{d}"
                     falls, small = b[k] < a[k], b[k] <= 0.05
                     n_ok += falls and small
-                    print(f"| {scene} | {preset} | {dname} | {q} | {100 * a[k]:.2f} % | "
-                          f"{100 * b[k]:.2f} % | {'yes' if falls else '**no**'} | "
-                          f"{'yes' if small else '**no**'} |", flush=True)
+                    print(markdown_row([scene, preset, dname, q, f"{100 * a[k]:.2f} %",
+                                        f"{100 * b[k]:.2f} %", "yes" if falls else "**no**",
+                                        "yes" if small else "**no**"]), flush=True)
             res[f"{scene}/{preset}"]["cells_ok"] = n_ok
             if not (a["ok"] and b["ok"]):
                 print(f"| {scene} | {preset} | run stopped | | | | | |")

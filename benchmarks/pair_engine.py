@@ -25,6 +25,7 @@ import jax
 
 import pecm_jax as pj
 from pecm_jax.integrate import advance, init_carry
+from pecm_jax.tables import markdown_header, markdown_row
 
 warnings.simplefilter("ignore")
 _ADV = jax.jit(advance, static_argnames=("n_blocks", "block", "save"))
@@ -49,7 +50,7 @@ def time_steps(setup, model, steps, repeats, block=10):
 
 
 def uniform(sizes, steps, repeats):
-    print("| N | layout | ms/step | M cloud-steps/s |\n|---:|---|---:|---:|")
+    print(markdown_header(["N", "layout", "ms/step", "M cloud-steps/s"], "rlrr"))
     for n in sizes:
         sc = pj.load_scene("model1").replace(domain=(-0.05, 0.05))
         s = pj.build(sc, "pecm", dx=0.1 / n, t_end=1.0, check=False)
@@ -60,20 +61,22 @@ def uniform(sizes, steps, repeats):
                         dataclasses.replace(s.model, k_half=0, n_extra=8 * s.clouds.n)))
         for name, model in layouts:
             dt = time_steps(s, model, steps, repeats)
-            print(f"| {s.clouds.n} | {name} | {1e3 * dt:.3f} | {s.clouds.n / dt / 1e6:.2f} |", flush=True)
+            print(markdown_row([s.clouds.n, name, f"{1e3 * dt:.3f}", f"{s.clouds.n / dt / 1e6:.2f}"]),
+                  flush=True)
 
 
 def real_runs(repeats):
     cases = [("sod", "pecm", 1 / 720), ("model4", "pecm", 1e-3), ("noh", "pecm", 1e-3),
              ("model3", "rkpm", 1e-3)]
-    print("| run | layout | steps | run s | µs/step | capacity |\n|---|---|---:|---:|---:|---|")
+    print(markdown_header(["run", "layout", "steps", "run s", "µs/step", "capacity"], "llrrrl"))
     for name, method, dx in cases:
         s = pj.build(pj.load_scene(name), method, dx=dx, check=False)
         res = pj.run(s, progress=False)
         m = res.setup.model
         per = time_steps(s, m, res.steps, repeats, block=50)
-        print(f"| {name}/{method} | hybrid | {res.steps} | {per * res.steps:.3f} | "
-              f"{1e6 * per:.1f} | k_half {m.k_half} + {m.n_extra} extra |", flush=True)
+        print(markdown_row([f"{name}/{method}", "hybrid", res.steps, f"{per * res.steps:.3f}",
+                            f"{1e6 * per:.1f}", f"k_half {m.k_half} + {m.n_extra} extra"]),
+              flush=True)
         k = m.k_half            # the widest window the run needs, with no extra list
         while (per := time_steps(s, dataclasses.replace(m, k_half=k, n_extra=0), res.steps,
                                  repeats, block=50)) is None:

@@ -38,6 +38,7 @@ import numpy as np
 import pecm_jax as pj
 from pecm_jax.metrics import errors_against
 from pecm_jax.driver import describe, estimate_steps
+from pecm_jax.tables import markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 DX = {"model1": [2e-3, 1e-3, 5e-4, 2.5e-4], "sod": [2e-2, 1e-2, 5e-3, 2.5e-3]}
@@ -178,10 +179,10 @@ def write_doc(rows, taus, args, path, fig_rel, elapsed):
              "ΔX: τ = 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0 in turn, keeping the last value whose run "
              "finishes and whose mean error is ≤ 1.5 × the τ = 0.1 error (the search stops at "
              "the first failure). Trail: τ: finished? mean error.\n")
-    L.append("| scene | method | n_c | τ_max | search |\n|---|---|---:|---:|---|")
-    for (sc, m, nc), (t, trail) in taus.items():
-        L.append(f"| {sc} | {m.upper()} | {nc} | {t:g} | " + ", ".join(
-            f"{a:g}: {'ok' if o else 'stop'} {e:.3g}" for a, o, e in trail) + " |")
+    L.append(markdown(([sc, m.upper(), nc, f"{t:g}", ", ".join(
+        f"{a:g}: {'ok' if o else 'stop'} {e:.3g}" for a, o, e in trail)]
+        for (sc, m, nc), (t, trail) in taus.items()),
+        ["scene", "method", "n_c", "τ_max", "search"], "llrrl"))
     L.append("")
     L.append("## Pareto plot\n")
     L.append(f"![error against wall time]({fig_rel})\n")
@@ -190,10 +191,10 @@ def write_doc(rows, taus, args, path, fig_rel, elapsed):
              "(from the table below; wall times from this machine):\n")
     for sc in args.scenes:
         L.append(f"**{sc}**\n")
-        L.append("| error budget | pick | error | wall [s] | steps | clouds |\n|---:|---|---:|---:|---:|---:|")
-        for b, r in recommend(rows, sc):
-            L.append(f"| ≤ {b:.3g} | {label(r)} | {r['err_mean']:.3g} | {r['wall']:.3f} | "
-                     f"{r['steps']} | {r['clouds']} |")
+        L.append(markdown(([f"≤ {b:.3g}", label(r), f"{r['err_mean']:.3g}", f"{r['wall']:.3f}",
+                            r["steps"], r["clouds"]] for b, r in recommend(rows, sc)),
+                          ["error budget", "pick", "error", "wall [s]", "steps", "clouds"],
+                          "rlrrrr"))
         fr = pareto([r for r in rows if r["scene"] == sc])
         kinds = lambda k: ", ".join(sorted({str(r[k]) for r in fr}))
         L.append("")
@@ -212,15 +213,12 @@ def write_doc(rows, taus, args, path, fig_rel, elapsed):
              "against separate calls: `benchmarks/sweep_throughput.py`, figures and the cost of "
              "batching in `docs/order.md` (\"Cost of the sweeps\").\n")
     L.append("## All runs\n")
-    L.append("| scene | method | prec | n_c | ΔX | τ | wall s | compile s | steps | clouds | "
-             "ρ | v | p | e | err | status |")
-    L.append("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
-    for r in rows:
-        e = r["err"]
-        L.append(f"| {r['scene']} | {r['method'].upper()} | {r['precision']} | {r['n_c']} | "
-                 f"{r['dx']:g} | {r['tau']:g} | {r['wall']:.3f} | {r['compile']:.2f} | "
-                 f"{r['steps']} | {r['clouds']} | {e['rho']:.3g} | {e['v']:.3g} | {e['p']:.3g} | "
-                 f"{e['e']:.3g} | {r['err_mean']:.3g} | {r['status'][:90]} |")
+    L.append(markdown(([r["scene"], r["method"].upper(), r["precision"], r["n_c"], f"{r['dx']:g}",
+                        f"{r['tau']:g}", f"{r['wall']:.3f}", f"{r['compile']:.2f}", r["steps"],
+                        r["clouds"]] + [f"{r['err'][k]:.3g}" for k in ("rho", "v", "p", "e")]
+                       + [f"{r['err_mean']:.3g}", r["status"][:90]] for r in rows),
+                      ["scene", "method", "prec", "n_c", "ΔX", "τ", "wall s", "compile s", "steps",
+                       "clouds", "ρ", "v", "p", "e", "err", "status"], "lll" + "r" * 12 + "l"))
     Path(path).write_text("\n".join(L) + "\n")
 
 

@@ -23,6 +23,7 @@ import jax
 
 import pecm_jax as pj
 from pecm_jax.integrate import advance, init_carry
+from pecm_jax.tables import markdown_header, markdown_row
 
 
 def measure(n, method, precision, steps, repeats, check=True, k_half=None, options=None,
@@ -71,8 +72,8 @@ def main(argv=None):
           f"{os.cpu_count()} cores, devices {jax.devices()}, diagnostics "
           f"{'off' if args.no_check else 'on'}, k_half {args.k_half or 'default'}, options "
           f"{options or 'default'}, preset {args.preset or 'default'}")
-    print("| N (incl. ghosts) | method | precision | M cloud-steps/s | ms/step | compile s |")
-    print("|---:|---|---|---:|---:|---:|")
+    print(markdown_header(["N (incl. ghosts)", "method", "precision", "M cloud-steps/s",
+                           "ms/step", "compile s"], "rllrrr"))
     for n in args.sizes:
         steps = args.steps if n <= 20000 else max(10, args.steps // 4)
         for method in args.methods:
@@ -80,8 +81,8 @@ def main(argv=None):
                 n_all, rate, tc, per = measure(n, method, prec, steps, args.repeats,
                                                check=not args.no_check, k_half=args.k_half,
                                                options=options, preset=args.preset)
-                print(f"| {n_all} | {method} | {prec} | {rate / 1e6:.2f} | {per * 1e3:.3f} | "
-                      f"{tc:.2f} |", flush=True)
+                print(markdown_row([n_all, method, prec, f"{rate / 1e6:.2f}", f"{per * 1e3:.3f}",
+                                    f"{tc:.2f}"]), flush=True)
 
 
 if __name__ == "__main__":

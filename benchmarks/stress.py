@@ -162,6 +162,7 @@ def _label(r):
 
 
 def cmd_report(args):
+    from pecm_jax.tables import markdown_header, markdown_row
     lines = []
     for tag in args.tags:
         for method, check in ((m, c) for m in ("pecm", "rkpm") for c in ("on", "off")):
@@ -172,9 +173,10 @@ def cmd_report(args):
             opt = ", ".join(f"{k}={v}" for k, v in meta["options"].items()) or "defaults"
             lines.append(f"### {method.upper()}, `{tag}`, diagnostics {check} ({opt}; "
                          f"{meta['cases']} cases, {meta['wall']:.0f} s)\n")
-            lines.append("| subset | cases | accurate | inaccurate | stopped (diagnostic) | "
-                         "silent (NaN, ρ ≤ 0, e outside EOS) | completed |")
-            lines.append("|---|---:|---:|---:|---:|---:|---:|")
+            lines.append(markdown_header(["subset", "cases", "accurate", "inaccurate",
+                                          "stopped (diagnostic)",
+                                          "silent (NaN, ρ ≤ 0, e outside EOS)", "completed"],
+                                         "l" + "r" * 6))
             subsets = [("all", lambda r: True),
                        ("density ratio ≤ 1e5", lambda r: r["density_ratio"] <= 1e5)]
             for dr in sorted({r["density_ratio"] for r in rows}):
@@ -185,9 +187,9 @@ def cmd_report(args):
                 subsets.append((f"{mat}", lambda r, m=mat: r["material"] == m))
             for name, pred in subsets:
                 c = _counts(rows, pred)
-                lines.append(f"| {name} | {c['total']} | {c['accurate']} | {c['inaccurate']} | "
-                             f"{c['stopped']} | {c['silent']} | "
-                             f"{c['completed']} ({_pct(c['completed'], c['total'])}) |")
+                lines.append(markdown_row([name, c["total"], c["accurate"], c["inaccurate"],
+                                           c["stopped"], c["silent"],
+                                           f"{c['completed']} ({_pct(c['completed'], c['total'])})"]))
             lines.append("")
             stopped = [r for r in rows if r["cls"] == "stopped"]
             if stopped:
@@ -203,22 +205,22 @@ def cmd_report(args):
                            key=lambda r: -r["error"])[:args.worst]
             if worst:
                 lines.append("Largest errors among completed runs:\n")
-                lines.append("| case | error | worst field/district | steps |")
-                lines.append("|---|---:|---|---:|")
+                lines.append(markdown_header(["case", "error", "worst field/district", "steps"],
+                                             "lrlr"))
                 for r in worst:
                     fd = max(((f, dd, v) for f, per in r["errors"].items()
                               for dd, v in per.items()), key=lambda t: t[2])
-                    lines.append(f"| {_label(r)} | {r['error']:.3g} | {fd[0]} {fd[1]} | "
-                                 f"{r['steps']} |")
+                    lines.append(markdown_row([_label(r), f"{r['error']:.3g}", f"{fd[0]} {fd[1]}",
+                                               r["steps"]]))
                 lines.append("")
             if stopped:
                 lines.append("Stopped runs (first few):\n")
-                lines.append("| case | diagnostic | step | district | quantity |")
-                lines.append("|---|---|---:|---:|---|")
+                lines.append(markdown_header(["case", "diagnostic", "step", "district",
+                                              "quantity"], "llrrl"))
                 for r in stopped[:args.worst]:
                     st = r["status"]
-                    lines.append(f"| {_label(r)} | {st['name']} | {st.get('step')} | "
-                                 f"{st.get('district', '–')} | {st.get('quantity')} |")
+                    lines.append(markdown_row([_label(r), st["name"], st.get("step"),
+                                               st.get("district", "–"), st.get("quantity")]))
                 lines.append("")
             fig = FIG / f"stability_{tag}_{method}{SUFFIX[check]}.png"
             _heatmap(d, fig)
@@ -235,9 +237,10 @@ def cmd_overhead(args):
     import jax
     import pecm_jax as pj
     from pecm_jax.integrate import advance, init_carry
+    from pecm_jax.tables import markdown_header, markdown_row
     warnings.simplefilter("ignore")
-    print("| N (incl. ghosts) | method | ms/step check on | ms/step check off | overhead |")
-    print("|---:|---|---:|---:|---:|")
+    print(markdown_header(["N (incl. ghosts)", "method", "ms/step check on", "ms/step check off",
+                           "overhead"], "rlrrr"))
     f = jax.jit(advance, static_argnames=("n_blocks", "block", "save"))
     for n in args.sizes:
         for method in args.methods:
@@ -260,8 +263,8 @@ def cmd_overhead(args):
                     best[check] = min(best[check], time.perf_counter() - t0)
                     assert int(new.status.code) == 0
             on, off = (best[k] / args.steps * 1e3 for k in (True, False))
-            print(f"| {state[True][1].clouds.n} | {method} | {on:.3f} | {off:.3f} | "
-                  f"{100 * (on / off - 1):+.1f} % |", flush=True)
+            print(markdown_row([state[True][1].clouds.n, method, f"{on:.3f}", f"{off:.3f}",
+                                f"{100 * (on / off - 1):+.1f} %"]), flush=True)
     return 0
 
 

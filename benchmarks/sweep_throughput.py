@@ -27,6 +27,7 @@ import numpy as np
 
 import pecm_jax as pj
 from pecm_jax.sweep import sweep
+from pecm_jax.tables import markdown_header, markdown_row
 
 
 def members(kind, scene, dx):
@@ -71,17 +72,18 @@ def main(argv=None):
     print(f"{args.scene}, ΔX = {args.dx:g}, 8 members, PECM f64; jax {jax.__version__} on "
           f"{platform.machine()} CPU ({jax.device_count()} device), shared 2-core machine, best "
           f"of {args.repeats}\n")
-    print("| batch | separate: wall s | batched: wall s | speed-up | separate compile s | "
-          "batched compile s | useful M cloud-steps/s separate / batched | executed / useful | "
-          "steps per member |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---|")
+    print(markdown_header(["batch", "separate: wall s", "batched: wall s", "speed-up",
+                           "separate compile s", "batched compile s",
+                           "useful M cloud-steps/s separate / batched", "executed / useful",
+                           "steps per member"], "lrrrrrrrl"))
     for kind in args.kinds:
         m = measure(kind, sc, args.dx, args.repeats)
-        print(f"| {kind} | {m['sep']:.3f} | {m['batch']:.3f} | {m['sep'] / m['batch']:.2f}× | "
-              f"{m['sep_compile']:.1f} | {m['batch_compile']:.1f} | "
-              f"{m['useful'] / m['sep'] / 1e6:.2f} / {m['useful'] / m['batch'] / 1e6:.2f} | "
-              f"{m['executed'] / m['useful']:.2f} | {min(m['steps'])}–{max(m['steps'])} "
-              f"(lock-step {m['steps_run']}) |", flush=True)
+        print(markdown_row([
+            kind, f"{m['sep']:.3f}", f"{m['batch']:.3f}", f"{m['sep'] / m['batch']:.2f}×",
+            f"{m['sep_compile']:.1f}", f"{m['batch_compile']:.1f}",
+            f"{m['useful'] / m['sep'] / 1e6:.2f} / {m['useful'] / m['batch'] / 1e6:.2f}",
+            f"{m['executed'] / m['useful']:.2f}",
+            f"{min(m['steps'])}–{max(m['steps'])} (lock-step {m['steps_run']})"]), flush=True)
 
 
 if __name__ == "__main__":

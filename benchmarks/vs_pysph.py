@@ -84,11 +84,10 @@ def main():
     with tempfile.TemporaryDirectory() as cache:
         for preset in args.presets:
             rows += ours(args.repeats, args.options, cache, preset or None)
-    print("| code | steps | run s | compile s | process s | L1_vol(ρ) |")
-    print("|---|---:|---:|---:|---:|---:|")
-    for name, steps, run, comp, proc, l1 in rows:
-        c = "—" if comp is None else f"{comp:.2f}"
-        print(f"| {name} | {steps} | {run:.2f} | {c} | {proc:.2f} | {l1:.3g} |")
+    from pecm_jax.tables import markdown
+    print(markdown(([name, steps, f"{run:.2f}", "—" if comp is None else f"{comp:.2f}",
+                     f"{proc:.2f}", f"{l1:.3g}"] for name, steps, run, comp, proc, l1 in rows),
+                   ["code", "steps", "run s", "compile s", "process s", "L1_vol(ρ)"], "lrrrrr"))
     if args.schemes:
         adke = next(r for r in rows if "adke" in r[0])
         for r in rows:

@@ -14,7 +14,7 @@ import csv
 from pathlib import Path
 from typing import Iterable, Sequence
 
-__all__ = ["markdown", "markdown_row", "markdown_rule", "write_csv"]
+__all__ = ["markdown", "markdown_header", "markdown_row", "markdown_rule", "write_csv"]
 
 
 def markdown_row(cells: Iterable) -> str:
@@ -31,15 +31,20 @@ def markdown_rule(align: str) -> str:
     return "|" + "".join("---:|" if a == "r" else "---|" for a in align)
 
 
-def markdown(rows: Iterable[Sequence], headers: Sequence, align: str | None = None) -> str:
-    """A Markdown table: the ``headers`` row, the alignment row (``align``: a letter per column,
-    ``l`` or ``r``; all left when ``None``), then one row per item of ``rows`` (a sequence of
-    cells each)."""
+def markdown_header(headers: Sequence, align: str | None = None) -> str:
+    """The first two lines of a Markdown table (for a table printed row by row with
+    :func:`markdown_row`): the ``headers`` row and the alignment row (``align``: a letter per
+    column, ``l`` or ``r``; all left when ``None``)."""
     align = "l" * len(headers) if align is None else align
     if len(align) != len(headers):
         raise ValueError(f"align {align!r} has {len(align)} columns, headers {len(headers)}")
-    return "\n".join([markdown_row(headers), markdown_rule(align)]
-                     + [markdown_row(r) for r in rows])
+    return markdown_row(headers) + "\n" + markdown_rule(align)
+
+
+def markdown(rows: Iterable[Sequence], headers: Sequence, align: str | None = None) -> str:
+    """A Markdown table: :func:`markdown_header` of ``headers`` and ``align``, then one row per
+    item of ``rows`` (a sequence of cells each)."""
+    return "\n".join([markdown_header(headers, align)] + [markdown_row(r) for r in rows])
 
 
 def write_csv(path, rows: list[dict], columns: Sequence[str] | None = None) -> Path:
