@@ -139,3 +139,13 @@ def test_a_scene_file_added_to_the_scenes_folder_is_a_case(tmp_path, monkeypatch
 def test_notebook_runs_in_fast_mode():
     text = run_notebook(NOTEBOOK, {"PECM_NOTEBOOK_FAST": "1"})
     assert "DX = 4 mm" in text
+
+
+def test_the_table_writer(tmp_path):
+    from pecm_jax.tables import markdown, write_csv
+    assert markdown([["a", 1], ["b", 2.5]], ["name", "x"], "lr") == (
+        "| name | x |\n|---|---:|\n| a | 1 |\n| b | 2.5 |")
+    with pytest.raises(ValueError, match="columns"):
+        markdown([], ["a", "b"], "l")
+    path = write_csv(tmp_path / "t.csv", [{"a": 0.1, "b": "x"}, {"c": 3}])
+    assert path.read_bytes() == b"a,b,c\r\n0.1,x,\r\n,,3\r\n"
