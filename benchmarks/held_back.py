@@ -17,6 +17,7 @@ import sys
 
 from pecm_jax import calibrate as C
 from pecm_jax.io import read_json_table
+from pecm_jax.tables import markdown_header, markdown_row
 
 DEFAULT_SCENES = [f"model{k}@2e-3" for k in range(1, 6)] + [
     "sod@0.01", "noh", "sod@0.001388888888888889"]
@@ -36,8 +37,8 @@ def main(argv=None):
     trained = {s["label"] for s in saved.get("calibration", {}).get("scenes", [])}
     rows = []
     print(f"# held back: {args.params}, options {options}")
-    print("| scene | loss, Table III | loss, calibrated | change | ρ L1, Table III | ρ L1, calibrated |")
-    print("|---|---:|---:|---:|---:|---:|")
+    print(markdown_header(["scene", "loss, Table III", "loss, calibrated", "change",
+                           "ρ L1, Table III", "ρ L1, calibrated"], "lrrrrr"))
     for s in args.scenes:
         b, a = (C.evaluate([s], q, options=options)[0] for q in (None, params))
         change = a["loss"] / b["loss"] - 1 if b["loss"] else 0.0
@@ -47,8 +48,9 @@ def main(argv=None):
                      "rho_L1_table3": b["rho_L1"], "rho_L1_calibrated": a["rho_L1"],
                      "ok": bool(a["ok"] and b["ok"])})
         ok = "" if rows[-1]["ok"] else " (a run stopped)"
-        print(f"| {label}{ok} | {b['loss']:.5f} | {a['loss']:.5f} | {100 * change:+.1f} % | "
-              f"{b['rho_L1']:.3g} | {a['rho_L1']:.3g} |", flush=True)
+        print(markdown_row([label + ok, f"{b['loss']:.5f}", f"{a['loss']:.5f}",
+                            f"{100 * change:+.1f} %", f"{b['rho_L1']:.3g}",
+                            f"{a['rho_L1']:.3g}"]), flush=True)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1)

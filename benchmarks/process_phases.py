@@ -46,6 +46,7 @@ def main(argv=None):
     from pecm_jax.integrate import init_carry
     from pecm_jax.kernels import get_kernel
     from pecm_jax.neighbours import find_pairs
+    from pecm_jax.tables import markdown
     t = phase("import jax and pecm_jax", t)
     setup = pj.build(pj.load_scene("sod"), "pecm", dx=1 / 720, preset=args.preset)
     t = phase("build the scene (exact solution included)", t)
@@ -77,11 +78,8 @@ def main(argv=None):
     print(f"# process phases: Sod720, preset {args.preset or 'paper'}, jax {jax.__version__}, "
           f"{os.cpu_count()} cores, cache "
           f"{'off' if args.no_cache else os.environ.get('PECM_JAX_CACHE_DIR', 'default')}")
-    print("| phase | s |")
-    print("|---|---:|")
-    for name, s in rows:
-        print(f"| {name} | {s:.2f} |")
-    print(f"| whole process so far | {time.perf_counter() - T0:.2f} |")
+    rows.append(("whole process so far", time.perf_counter() - T0))
+    print(markdown([(name, f"{s:.2f}") for name, s in rows], ["phase", "s"], "lr"))
     return 0
 
 

@@ -263,7 +263,8 @@ def advance(carry: Carry, model: Model, params: Params, n_blocks: int, block: in
 
         def more(state):
             i, c = state
-            return (i < n_blocks) & (c.t < model.t_end) & (c.status.code == OK)
+            # not done as step() reads it (a NaN time is not done: it keeps stepping)
+            return (i < n_blocks) & ~(c.t >= model.t_end) & (c.status.code == OK)
 
         n_run, carry = jax.lax.while_loop(more, lambda s: (s[0] + 1, inner(s[1])),
                                           (jnp.asarray(0, jnp.int32), carry))

@@ -21,6 +21,7 @@ from .distributed import init_distributed
 from .driver import Result
 from .metrics import FIELDS, errors
 from .sweep import sweep
+from .tables import markdown
 
 __all__ = ["resolution_setups", "exact_of", "member_errors", "observed_order", "order_table",
            "plot_order", "add_cli"]
@@ -100,16 +101,11 @@ def observed_order(dxs, errs, metric: str = "L1") -> dict:
 def order_table(fits: dict, title: str = "") -> str:
     """Markdown table of :func:`observed_order` results (one row per field)."""
     dks = list(next(iter(fits.values())))
-    lines = [f"**{title}**", ""] if title else []
-    lines += ["| field | " + " | ".join(dks) + " |", "|---|" + "---:|" * len(dks)]
-    for fld, per in fits.items():
-        cells = []
-        for dk in dks:
-            r = per[dk]
-            se = "" if not math.isfinite(r["stderr"]) else f" ± {r['stderr']:.2f}"
-            cells.append(f"{r['order']:.2f}{se}")
-        lines.append(f"| {fld} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    cell = lambda r: f"{r['order']:.2f}" + (
+        f" ± {r['stderr']:.2f}" if math.isfinite(r["stderr"]) else "")
+    rows = [[fld] + [cell(per[dk]) for dk in dks] for fld, per in fits.items()]
+    head = f"**{title}**\n\n" if title else ""
+    return head + markdown(rows, ["field", *dks], "l" + "r" * len(dks))
 
 
 def plot_order(dxs, runs: dict, path=None, metric: str = "L1", district: str = "all",

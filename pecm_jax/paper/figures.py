@@ -8,9 +8,12 @@ are those of :mod:`pecm_jax.plotting`.
 
 from __future__ import annotations
 
+import textwrap
+
 import numpy as np
 
 from ..plotting import DISTRICT_COLORS, METHOD_MARKERS, log_scale
+from ..status import describe
 from ..plotting import PANEL_FIELDS as FIELDS
 
 __all__ = ["plot_case"]
@@ -74,11 +77,8 @@ def plot_case(case_runs, path=None, *, dpi: int = 80, n_exact: int = 1500, title
         color = "black"
         if not res.ok:
             st = res.status
-            head = (f"{cr.method.upper()}: STOPPED at step {st.get('step')}, t = {st.get('time', 0):.3g} s\n"
-                    f"{st.get('name')}" + (f" ({st.get('quantity')}, cloud {st.get('cloud')}, "
-                                           f"district {st.get('district')})"
-                                           if st.get('cloud', -1) >= 0 else "") +
-                    f"\nshown: last good state, t = {res.t:.3g} s")
+            head = (f"{cr.method.upper()}: " + textwrap.fill(describe(st, digits=3, method=False), 60)
+                    + f"\nshown: last good state, t = {res.t:.3g} s")
             color = "darkred"
         axes[0, ci].set_title(head, fontsize=8.5, color=color)
     for cr in case_runs:

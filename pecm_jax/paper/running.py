@@ -36,6 +36,7 @@ import numpy as np
 from ..plotting import PANEL_FIELDS as FIELDS
 from ..progress import bar as progress_bar
 from ..progress import write
+from ..status import describe
 from ..tables import write_csv
 from .animation import animate_case, animation_suffix
 from .cases import CASES, DEFAULT_CASES, REFERENCE_DX, Case
@@ -90,16 +91,9 @@ class Reproduction:
 # running
 
 def status_text(st: dict) -> str:
-    """Short human-readable run status: 'ok' or where, when and why a run stopped."""
-    if st.get("code", 0) == 0:
-        return "ok"
-    s = f"stopped at step {st.get('step')} (t = {st.get('time', float('nan')):.4g} s): {st.get('name')}"
-    if st.get("cloud", -1) is not None and st.get("cloud", -1) >= 0:
-        s += (f"; cloud {st['cloud']} (district {st.get('district')}, x = {st.get('x', 0.0):.4g} m), "
-              f"{st.get('quantity')} = {st.get('value', float('nan')):.4g}")
-    elif st.get("quantity"):
-        s += f"; {st.get('quantity')} = {st.get('value', float('nan')):.4g}"
-    return s
+    """Short run status for tables and figures: 'ok' or where, when and why a run stopped
+    (:func:`pecm_jax.status.describe` to 4 digits, without the method)."""
+    return describe(st, digits=4, method=False)
 
 
 def case_setup(case: Case | str, method: str, dx: float = REFERENCE_DX, params: dict | None = None,
