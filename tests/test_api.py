@@ -1,5 +1,5 @@
 """The public API: pecm_jax.__all__ is complete and hides no module, and nothing outside the
-package (tests, benchmarks, notebooks, docs/scripts) uses a private name of pecm_jax."""
+package (tests, benchmarks, notebooks) uses a private name of pecm_jax."""
 
 import ast
 import importlib
@@ -12,7 +12,7 @@ from pathlib import Path
 import pecm_jax as pj
 
 ROOT = Path(__file__).resolve().parents[1]
-OUTSIDE = ("tests", "benchmarks", "notebooks", "docs/scripts")
+OUTSIDE = ("tests", "benchmarks", "notebooks")
 
 
 def test_all_lists_every_public_name_of_the_package_and_nothing_else():

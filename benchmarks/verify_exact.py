@@ -1,8 +1,12 @@
 """Verification numbers of docs/exact.md (the general solver), from the repository root:
 
-    python docs/scripts/verify_exact.py
+    python benchmarks/verify_exact.py
 """
-import sys, math; sys.path.insert(0, "tests")
+import math
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 import numpy as np
 import test_exact as T
 from pecm_jax.exact import solve

@@ -1,16 +1,21 @@
-"""Measurements of docs/materials.md, docs/exact.md (floor) and docs/kernels.md (issue 14).
+"""Measurements of docs/materials.md, docs/exact.md (the floor) and docs/kernels.md.
 
-    python docs/scripts/measure_issue14.py new      # the three material scenes, two resolutions
-    python docs/scripts/measure_issue14.py floor    # Models 2-5 with and without the floor
-    python docs/scripts/measure_issue14.py kernel   # Wendland C2 against the cubic spline
+    python benchmarks/materials_floor_kernel.py new      # the three material scenes, two resolutions
+    python benchmarks/materials_floor_kernel.py floor    # Models 2-5 with and without the floor
+    python benchmarks/materials_floor_kernel.py kernel   # Wendland C2 against the cubic spline
 
 Prints one JSON line per run (normalised L1 errors in %, over both districts).
 """
-import sys, time, json, dataclasses
+import argparse
+import dataclasses
+import json
+import time
+
 import numpy as np
+
 import pecm_jax as pj
 from pecm_jax.metrics import errors_against
-out = {}
+
 def err_of(res, sol):
     f = res.fields()
     e = errors_against(sol, res.t, f["x"], f["rho"], f["v"], f["p"], f["e"], f["m"]/f["rho"], f["district"], f["active"])
@@ -18,7 +23,9 @@ def err_of(res, sol):
 def floor(sc, on):
     fl = lambda d: dataclasses.replace(d, material=dataclasses.replace(d.material, no_tension=on))
     return sc.replace(left=fl(sc.left), right=fl(sc.right))
-what = sys.argv[1]
+ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+ap.add_argument("what", choices=("new", "floor", "kernel"))
+what = ap.parse_args().what
 if what == "new":
     for n in ("copper_impact", "al_steel_impact", "jwl_copper"):
         sc = pj.load_scene(n); sol = sc.exact()
