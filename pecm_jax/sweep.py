@@ -22,6 +22,7 @@ the batch axis is split over all devices (:mod:`pecm_jax.distributed`).
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -33,7 +34,7 @@ from .progress import bar as progress_bar
 from .distributed import mesh_sharding, put
 from .driver import Result, drive, estimate_steps, fetch, final_report, initial_capacity
 
-__all__ = ["sweep", "SweepResult", "stack_setups"]
+__all__ = ["sweep", "SweepResult", "stack_setups", "program_key"]
 
 
 @dataclasses.dataclass
@@ -42,7 +43,9 @@ class SweepResult:
 
     ``wall_time`` (s, compile excluded) and ``compile_time`` are for the whole batch;
     ``steps_run`` is the number of lock-step steps the batch executed; ``n_devices`` the devices
-    the batch axis was split over; ``k_half`` the final shared neighbour capacity."""
+    the batch axis was split over; ``k_half`` the final shared neighbour capacity. ``groups``:
+    the member indices of each compiled program (one group unless members could not share one;
+    then the costs are summed over the groups, and ``k_half`` is the largest)."""
 
     results: list
     wall_time: float
@@ -51,6 +54,7 @@ class SweepResult:
     n_devices: int
     k_half: int
     reallocations: int
+    groups: list = dataclasses.field(default_factory=list)
 
     def __len__(self):
         return len(self.results)
@@ -61,6 +65,18 @@ class SweepResult:
     @property
     def ok(self) -> bool:
         return all(r.ok for r in self.results)
+
+
+def program_key(setup) -> tuple:
+    """What members of one vmapped program must share: the scheme options, ``check``, the
+    precision and the size of the material table."""
+    return (setup.model.opts, setup.model.check, jnp.dtype(setup.dtype).name,
+            setup.model.mats.gamma.shape)
+
+
+def _describe_key(key) -> str:
+    opts, check, dtype, shape = key
+    return f"{opts.method}, {dtype}, check={check}, {shape[0]} materials, {opts}"
 
 
 def _check_compatible(setups):
@@ -109,8 +125,10 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
           label: str = "sweep", allocate: bool = True) -> SweepResult:
     """Run the :class:`~pecm_jax.scene.Setup` s in ``setups`` together in one vmapped program.
 
-    The members must share the scheme options (method, n_c, …), ``check`` and the precision;
-    they may differ in cloud count, ΔX, t_end, materials and scheme parameters. Returns a
+    Members may differ in cloud count, ΔX, t_end, materials and scheme parameters. Members
+    that cannot share one program (another method or scheme options, ``check``, precision or
+    number of materials: :func:`program_key`) are split into groups, one program each, with a
+    warning that lists the grouping (``SweepResult.groups``). Returns a
     :class:`SweepResult` whose ``results[i]`` is member i's :class:`~pecm_jax.driver.Result` with its
     own clouds (the batch padding removed), t, steps and status (a refused step is reported
     there, as with ``run(..., on_error='return')``; ``.ok`` says whether it finished).
@@ -126,6 +144,28 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
     nm = len(setups)
     if nm == 0:
         raise ValueError("sweep: no members")
+    groups: dict = {}
+    for i, s in enumerate(setups):
+        groups.setdefault(program_key(s), []).append(i)
+    if len(groups) > 1:
+        warnings.warn(f"sweep: the {nm} members cannot share one program; run as {len(groups)} "
+                      "groups: " + "; ".join(f"members {idx} ({_describe_key(k)})"
+                                            for k, idx in groups.items()), stacklevel=2)
+        kw = dict(chunk_steps=chunk_steps, block=block, shard=shard, max_steps=max_steps,
+                  progress=progress, max_reallocations=max_reallocations, label=label,
+                  allocate=allocate)
+        parts = [(idx, sweep([setups[i] for i in idx], **kw)) for idx in groups.values()]
+        results = [None] * nm
+        for idx, part in parts:
+            for i, r in zip(idx, part.results):
+                results[i] = r
+        return SweepResult(
+            results=results, wall_time=sum(p.wall_time for _, p in parts),
+            compile_time=sum(p.compile_time for _, p in parts),
+            steps_run=sum(p.steps_run for _, p in parts), n_devices=parts[0][1].n_devices,
+            k_half=max(p.k_half for _, p in parts),
+            reallocations=sum(p.reallocations for _, p in parts),
+            groups=[idx for idx, _ in parts])
     progress = progress is not False and jax.process_index() == 0   # one bar, process 0's
     n_dev_avail = len(jax.devices())
     if shard is None:
@@ -167,6 +207,6 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
                               n_extra=model.n_extra, reallocations=realloc))
     return SweepResult(results=results, wall_time=wall, compile_time=compile_time,
                        steps_run=d.steps_run, n_devices=n_dev, k_half=model.k_half,
-                       reallocations=realloc)
+                       reallocations=realloc, groups=[list(range(nm))])
 
 

@@ -63,6 +63,22 @@ def test_vmapped_sweep_of_four_resolutions_equals_four_separate_runs(monkeypatch
     assert e_sweep["rho"]["all"]["L1"] == pytest.approx(e_ref["rho"]["all"]["L1"], rel=1e-10)
 
 
+def test_members_that_cannot_share_a_program_are_run_in_groups():
+    """Another method (or options, precision, check) cannot share the vmapped program: the
+    sweep splits the batch into groups, says so, and returns every member in its place, equal
+    to its separate run."""
+    sc = _short_model1()
+    setups = [build(sc, "pecm", dx=4e-3), build(sc, "rkpm", dx=4e-3), build(sc, "pecm", dx=3e-3)]
+    with pytest.warns(UserWarning, match=r"2 groups: members \[0, 2\] \(pecm.*members \[1\] \(rkpm"):
+        res = sweep(setups, shard=False, progress=False)
+    assert res.groups == [[0, 2], [1]] and res.ok and len(res) == 3
+    for s, r in zip(setups, res):
+        ref = run(s, progress=False)
+        assert r.setup.model.opts.method == s.model.opts.method and r.steps == ref.steps
+        np.testing.assert_allclose(r.fields()["rho"], ref.fields()["rho"], rtol=1e-12)
+    assert sweep(setups[::2], shard=False, progress=False).groups == [[0, 1]]
+
+
 def test_sweep_reallocates_the_extra_pairs_for_the_whole_batch():
     """RKPM's smoothing lengths grow on Model 3, so its pairs outgrow the first allocation: the
     batch grows its shared capacity to the largest member's need and reruns the chunk; every
