@@ -412,19 +412,28 @@ def solve(mat_L: EOS, rho_L: float, u_L: float, p_L: float | None,
         u_star_R=u_star)
 
 
-def _find_root(G, p_min, sL, sR, du) -> float:
+def _bracket_at_the_states(G, p_min, sL, sR):
+    """The bracket of G's root that the two initial pressures give: (lo, hi, root), with
+    ``hi`` None when both are below the root and ``root`` set when one of them is it."""
     lo, hi = p_min, None
     for cand in sorted({sL.p, sR.p}):
         if cand <= lo:
             continue
         g = G(cand)
         if g == 0.0:
-            return cand
+            return lo, hi, cand
         if g < 0.0:
             lo = cand
         else:
             hi = cand
             break
+    return lo, hi, None
+
+
+def _find_root(G, p_min, sL, sR, du) -> float:
+    lo, hi, root = _bracket_at_the_states(G, p_min, sL, sR)
+    if root is not None:
+        return root
     if hi is None:
         scale = max(sL.p + sL.P, sR.p + sR.P, sL.rho * du * du, sR.rho * du * du, 1e-300)
         hi = max(lo, 0.0) + scale
@@ -878,18 +887,9 @@ def _solve_general(common, mat_L, mat_R, allow_tension):
 
 
 def _find_root_general(G, p_min, sL, sR, du) -> float:
-    lo, hi = p_min, None
-    for cand in sorted({sL.p, sR.p}):
-        if cand <= lo:
-            continue
-        g = G(cand)
-        if g == 0.0:
-            return cand
-        if g < 0.0:
-            lo = cand
-        else:
-            hi = cand
-            break
+    lo, hi, root = _bracket_at_the_states(G, p_min, sL, sR)
+    if root is not None:
+        return root
     if hi is None:
         scale = max(abs(sL.p), abs(sR.p), sL.rho * sL.c ** 2, sR.rho * sR.c ** 2,
                     sL.rho * du * du, sR.rho * du * du, 1e-300)
