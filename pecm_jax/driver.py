@@ -35,7 +35,7 @@ from .scheme import eos
 from .state import Clouds
 from .status import Code, describe, report, step_limit_report
 
-__all__ = ["run", "Result", "SimulationError", "estimate_steps", "advance_chunk", "drive",
+__all__ = ["run", "Result", "SimulationError", "estimate_steps", "advance_chunk", "batched_chunk", "BATCH_AXIS", "drive",
            "Driven", "compiled", "fetch", "initial_capacity", "overflow_text",
            "final_report", "status_report", "describe"]
 
@@ -89,10 +89,15 @@ def _chunk_fn():
     return jax.jit(f, static_argnames=("n_blocks", "block", "save"))
 
 
+BATCH_AXIS = "members"
+"""The axis name of the batched chunk's ``jax.vmap`` (``Model.batch_axis`` inside it)."""
+
+
 def _batched_chunk_fn():
     def f(carry, model, params, n_blocks, block, save):
+        model = dataclasses.replace(model, batch_axis=BATCH_AXIS)
         one = lambda c, m, p: advance(c, m, p, n_blocks, block, save, early_exit=not save)
-        return jax.vmap(one)(carry, model, params)
+        return jax.vmap(one, axis_name=BATCH_AXIS)(carry, model, params)
     return jax.jit(f, static_argnames=("n_blocks", "block", "save"))
 
 

@@ -30,7 +30,7 @@ from jaxtyping import Array
 
 from .engine import PAIR_LOOPS, rates
 from .kernels import get_kernel
-from .neighbours import Capacity, find_pairs
+from .neighbours import Capacity, find_pairs, uniform
 from .scheme import Options, Params, eos
 from .state import Clouds, MaterialTable
 from .status import Code, Quantity
@@ -48,7 +48,8 @@ class Model(eqx.Module):
     ``k_half`` and ``n_extra`` (neighbour capacity: the window half-width and the slots for
     pairs beyond it, :class:`~pecm_jax.neighbours.Capacity`), ``check`` (runtime diagnostics)
     and ``pair_loop`` (how the engine loops over the window, :func:`pecm_jax.engine.rates`)
-    are static.
+    are static. ``batch_axis`` (static): the axis name of the ``jax.vmap`` a batch of models
+    runs under, or None (:func:`pecm_jax.neighbours.uniform`).
     ``unroll_stages`` (static) traces the two stages of a step one after the other instead of
     through a two-trip loop: the same values and a larger program, without the loop's
     checkpointed trips in reverse mode; calibration uses it (costs in docs/performance.md).
@@ -62,6 +63,7 @@ class Model(eqx.Module):
     unroll_stages: bool = eqx.field(static=True, default=False)
     n_extra: int = eqx.field(static=True, default=64)
     pair_loop: str = eqx.field(static=True, default="auto")
+    batch_axis: str | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
         Capacity(self.k_half, self.n_extra)
@@ -145,7 +147,7 @@ def _first_bad(bad, values):
 
 
 def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_over, need,
-              check: bool):
+              check: bool, batch_axis: str | None = None):
     """Status code, cloud, quantity and value of the first problem with the proposed step (for
     a neighbour overflow the value is the number of extra pairs needed)."""
     dtype = new.x.dtype
@@ -176,7 +178,8 @@ def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_ove
 
     # One fused test of every condition; the offending cloud is located only when one fails
     # (a normal step pays a single reduction, not one argmax per condition).
-    any_bad = jnp.any(functools.reduce(jnp.logical_or, [c[2] for c in cands]))
+    any_bad = uniform(jnp.any(functools.reduce(jnp.logical_or, [c[2] for c in cands])),
+                      batch_axis)
     # a refused value wins over an overflow: a non-finite state is not a reason to reallocate
     code, cloud, qty, val = jax.lax.cond(any_bad, locate, lambda f: f, (code, cloud, qty, val))
     collapse = (dt0 > 0) & (dt_cfl < 1e-6 * dt0) & (code == OK)
@@ -204,7 +207,8 @@ def step(carry: Carry, model: Model, params: Params) -> Carry:
 
     def stage(k, state):
         at, over, first, need = state
-        pairs = find_pairs(at.x, at.h, at.active, model.capacity, support, opts.kernel_h)
+        pairs = find_pairs(at.x, at.h, at.active, model.capacity, support, opts.kernel_h,
+                           model.batch_axis)
         frac = jnp.where(k == 0, 0.5, 1.0).astype(dt.dtype)
         nxt = _apply(cl, rates(at, pairs, model.mats, params, opts, model.pair_loop), frac * dt)
         first = jnp.where(over, first, pairs.first_overflow)
@@ -220,7 +224,7 @@ def step(carry: Carry, model: Model, params: Params) -> Carry:
 
     dt0 = jnp.where(carry.step == 0, dt_cfl, carry.dt0)
     code, cloud, qty, val = _diagnose(new, model.mats, dt_cfl, dt0, overflow, first_over,
-                                      need, model.check)
+                                      need, model.check, model.batch_axis)
     ok = code == OK
     adv = ~done & ok
     clouds = jax.tree_util.tree_map(lambda a, b: jnp.where(adv, a, b), new, cl)

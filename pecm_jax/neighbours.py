@@ -37,7 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Int
 
-__all__ = ["Pairs", "Capacity", "MAX_EXTRA", "find_pairs", "capacity_for", "allocate", "sort_order", "padded",
+__all__ = ["Pairs", "Capacity", "MAX_EXTRA", "find_pairs", "capacity_for", "allocate", "sort_order", "uniform", "padded",
            "column", "materialise", "cotangent_barrier", "pair_list"]
 
 
@@ -126,13 +126,26 @@ def _static_column_jvp(k, o, n, primals, tangents):
     return _static_column(a, k, o, n), materialise(t[k + o: k + o + n], a)
 
 
-def sort_order(x, active):
+def uniform(pred, batch_axis: str | None, every: bool = False):
+    """``pred`` made the same for every member of a ``jax.vmap`` over ``batch_axis`` (any
+    member's, or with ``every`` all members'), so that a ``lax.cond`` on it stays a branch
+    under the vmap instead of becoming a select that runs both sides. ``pred`` as it is when
+    ``batch_axis`` is None. Both branches of every such cond give the same values, so only the
+    work done changes."""
+    if batch_axis is None:
+        return pred
+    red = jax.lax.pmin if every else jax.lax.pmax
+    return red(pred.astype(jnp.int32), batch_axis).astype(bool)
+
+
+def sort_order(x, active, batch_axis: str | None = None):
     """(permutation to ascending position with inactive clouds last, whether it is the
-    identity); the sort is skipped while the clouds are already in order."""
+    identity); the sort is skipped while the clouds are already in order (under a vmap over
+    ``batch_axis``: while every member's are, :func:`uniform`)."""
     n = x.shape[0]
     big = jnp.asarray(jnp.finfo(x.dtype).max, x.dtype)
     key = jnp.where(active, x, big)
-    in_order = jnp.all(key[1:] >= key[:-1])
+    in_order = uniform(jnp.all(key[1:] >= key[:-1]), batch_axis, every=True)
     order = jax.lax.cond(in_order, lambda k: jnp.arange(n, dtype=jnp.int32),
                          lambda k: jnp.argsort(k, stable=True).astype(jnp.int32), key)
     return order, in_order
@@ -214,13 +227,16 @@ def _pair_radius(h_i, h_j, support, kernel_h):
     return support * h_i if kernel_h == "h_i" else 0.5 * support * (h_i + h_j)
 
 
-def find_pairs(x, h, active, capacity, support: float = 2.0, kernel_h: str = "h_i") -> Pairs:
+def find_pairs(x, h, active, capacity, support: float = 2.0, kernel_h: str = "h_i",
+               batch_axis: str | None = None) -> Pairs:
     """Neighbour pairs of every cloud (jittable; ``capacity`` static: a :class:`Capacity`, or an
     int window half-width with no extra list).
 
     A pair (i, j) is kept where |x_i − x_j| < support · h, with h = h_i (``kernel_h='h_i'``,
     gather) or h = h_ij = (h_i + h_j)/2 (``'h_ij'``, symmetric); ``support`` is the kernel's
-    support radius in units of h. Clouds whose x or h is not finite are left out."""
+    support radius in units of h. Clouds whose x or h is not finite are left out.
+    ``batch_axis``: the axis name of a ``jax.vmap`` this runs under, if any (the branches
+    then follow the whole batch, :func:`uniform`)."""
     if kernel_h not in ("h_i", "h_ij"):
         raise ValueError(f"kernel_h must be 'h_i' or 'h_ij', got {kernel_h!r}")
     if not isinstance(capacity, Capacity):
@@ -230,7 +246,7 @@ def find_pairs(x, h, active, capacity, support: float = 2.0, kernel_h: str = "h_
     # a cloud whose position or smoothing length is not finite takes no part in any pair (the
     # runtime diagnostics name it; without them its NaN stays in its own state)
     active = active & jnp.isfinite(x) & jnp.isfinite(h)
-    order, in_order = sort_order(x, active)
+    order, in_order = sort_order(x, active, batch_axis)
     xs, hs, acts = jax.lax.cond(in_order, lambda a: a, lambda a: tuple(v[order] for v in a),
                                 (x, h, active))
     s = jnp.arange(n, dtype=jnp.int32)
@@ -287,7 +303,7 @@ def find_pairs(x, h, active, capacity, support: float = 2.0, kernel_h: str = "h_
         return jnp.where(in_q, right, 0), jnp.where(in_q, left, 0)
 
     zq = jnp.zeros((q_cap,), jnp.int32)
-    right, left = jax.lax.cond(n_reach > 0, counts, lambda _: (zq, zq), None)
+    right, left = jax.lax.cond(uniform(n_reach > 0, batch_axis), counts, lambda _: (zq, zq), None)
     count = right + left
     csum = jnp.cumsum(count)
 
@@ -297,7 +313,8 @@ def find_pairs(x, h, active, capacity, support: float = 2.0, kernel_h: str = "h_
         r_all, l_all = reach_counts(s)
         return jnp.sum(jnp.where(reacher, r_all + l_all, 0)).astype(jnp.int32)
 
-    need = jax.lax.cond(n_reach > q_cap, need_of_all, lambda _: csum[-1].astype(jnp.int32), None)
+    need = jax.lax.cond(uniform(n_reach > q_cap, batch_axis), need_of_all,
+                        lambda _: csum[-1].astype(jnp.int32), None)
     overflow = need > n_extra
     first_overflow = order[rq[jnp.clip(jnp.searchsorted(csum, n_extra, side="right"), 0,
                                        q_cap - 1)]]

@@ -63,6 +63,26 @@ def test_vmapped_sweep_of_four_resolutions_equals_four_separate_runs(monkeypatch
     assert e_sweep["rho"]["all"]["L1"] == pytest.approx(e_ref["rho"]["all"]["L1"], rel=1e-10)
 
 
+def test_the_batched_program_keeps_the_branches_of_a_single_run():
+    """Under the sweep's vmap a lax.cond on a per-member predicate would become a select that
+    runs both sides every step (the sort, the reach counts, locating a refused value). The
+    predicates are made uniform over the batch (neighbours.uniform), so the batched chunk has
+    as many conds as a single run's."""
+    import re
+
+    from pecm_jax.driver import advance_chunk, batched_chunk
+    from pecm_jax.integrate import init_carry
+    sc = _short_model1()
+    setups = [build(sc, "pecm", dx=4e-3), build(sc, "pecm", dx=3e-3)]
+    clouds, model, params = stack_setups(setups)
+    n_cond = lambda f, *a: len(re.findall(r"\bcond\[", str(jax.make_jaxpr(
+        lambda c, m, p: f(c, m, p, n_blocks=1, block=1, save=False))(*a))))
+    s = setups[0]
+    single = n_cond(advance_chunk, init_carry(s.clouds), s.model, s.params)
+    assert single >= 6
+    assert n_cond(batched_chunk, jax.vmap(init_carry)(clouds), model, params) == single
+
+
 def test_members_that_cannot_share_a_program_are_run_in_groups():
     """Another method (or options, precision, check) cannot share the vmapped program: the
     sweep splits the batch into groups, says so, and returns every member in its place, equal
