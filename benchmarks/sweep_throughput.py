@@ -9,7 +9,9 @@ Two batches of 8 members of paper Model 1:
 - ``params``: one ΔX, 8 parameter sets (α from 0.5 to 1.5): same cloud count, nearly the same
   step count, the case batching is made for;
 - ``resolutions``: 8 ΔX from 8·ΔX down to ΔX (geometric): the members run in lock-step, so each
-  costs as much as the largest one for as many steps as the longest one.
+  costs as much as the largest one for as many steps as the longest one;
+- ``order`` (not by default; ``--scene`` and ``--dx`` do not apply): the four members of
+  ``pecm-jax order acoustic_pulse --methods pecm`` (ΔX = 2, 1, 0.5, 0.25 mm).
 
 "Useful cloud-steps" counts each member's real clouds (with ghosts) times its own steps; the
 batched program also executes padding clouds and frozen steps. Wall times are the minimum of
@@ -31,6 +33,9 @@ from pecm_jax.tables import markdown_header, markdown_row
 
 
 def members(kind, scene, dx):
+    if kind == "order":
+        from pecm_jax.order import resolution_setups
+        return resolution_setups("acoustic_pulse", "pecm", [2e-3, 1e-3, 5e-4, 2.5e-4])
     if kind == "params":
         return [pj.build(scene, "pecm", dx=dx, params={"alpha": a})
                 for a in np.linspace(0.5, 1.5, 8)]
@@ -54,8 +59,14 @@ def measure(kind, scene, dx, repeats):
         bw = min(bw, res.wall_time)
         bc += res.compile_time
     n_pad = res.results[0].clouds.n
-    executed = max(s.clouds.n for s in members(kind, scene, dx)) * 8 * res.steps_run
-    return dict(kind=kind, sep=sum(sep_wall), sep_compile=sep_compile, batch=bw, batch_compile=bc,
+    ms = members(kind, scene, dx)
+    if res.layout == "vmap":       # every member padded to the largest, for the longest run
+        executed = max(s.clouds.n for s in ms) * len(ms) * res.steps_run
+    else:                          # each member at its size, in whole blocks of 50 steps
+        executed = sum(int(np.asarray(s.clouds.active).sum()) * -(-r.steps // 50) * 50
+                       for s, r in zip(ms, res))
+    return dict(kind=kind, layout=res.layout, sep=sum(sep_wall), sep_compile=sep_compile,
+                batch=bw, batch_compile=bc,
                 useful=useful, executed=executed, steps=[r.steps for r in res],
                 steps_run=res.steps_run, n_pad=n_pad)
 
@@ -65,7 +76,8 @@ def main(argv=None):
     ap.add_argument("--scene", default="model1")
     ap.add_argument("--dx", type=float, default=1e-3)
     ap.add_argument("--repeats", type=int, default=2)
-    ap.add_argument("--kinds", nargs="+", default=["params", "resolutions"])
+    ap.add_argument("--kinds", nargs="+", default=["params", "resolutions"],
+                    choices=["params", "resolutions", "order"])
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     sc = pj.load_scene(args.scene)
@@ -79,7 +91,7 @@ def main(argv=None):
     for kind in args.kinds:
         m = measure(kind, sc, args.dx, args.repeats)
         print(markdown_row([
-            kind, f"{m['sep']:.3f}", f"{m['batch']:.3f}", f"{m['sep'] / m['batch']:.2f}×",
+            f"{kind} ({m['layout']})", f"{m['sep']:.3f}", f"{m['batch']:.3f}", f"{m['sep'] / m['batch']:.2f}×",
             f"{m['sep_compile']:.1f}", f"{m['batch_compile']:.1f}",
             f"{m['useful'] / m['sep'] / 1e6:.2f} / {m['useful'] / m['batch'] / 1e6:.2f}",
             f"{m['executed'] / m['useful']:.2f}",

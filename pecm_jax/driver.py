@@ -35,7 +35,7 @@ from .scheme import eos
 from .state import Clouds
 from .status import Code, describe, report, step_limit_report
 
-__all__ = ["run", "Result", "SimulationError", "estimate_steps", "advance_chunk", "batched_chunk", "BATCH_AXIS", "drive",
+__all__ = ["run", "Result", "SimulationError", "estimate_steps", "advance_chunk", "batched_chunk", "sequence_chunk", "BATCH_AXIS", "LAYOUTS", "drive",
            "Driven", "compiled", "fetch", "initial_capacity", "overflow_text",
            "final_report", "status_report", "describe"]
 
@@ -110,6 +110,20 @@ ended (``early_exit``) and returns the number of blocks run."""
 batched_chunk = _batched_chunk_fn()
 """:data:`advance_chunk` vmapped over a leading batch axis of carry, model and params."""
 
+
+def _sequence_chunk_fn():
+    def f(carries, models, params, n_blocks, block, save):
+        outs = [advance(c, m, p, n_blocks, block, False, early_exit=True)
+                for c, m, p in zip(carries, models, params)]
+        return tuple(o[0] for o in outs), tuple(o[1] for o in outs)
+    return jax.jit(f, static_argnames=("n_blocks", "block", "save"))
+
+
+sequence_chunk = _sequence_chunk_fn()
+""":data:`advance_chunk` of each member of tuples of carries, models and params (members of
+any sizes, each with its own capacity), one after another in one compiled program; returns
+the tuples of carries and of blocks run."""
+
 _COMPILED: dict = {}      # compiled chunks by input signature, kept for the process
 
 
@@ -160,45 +174,68 @@ class Driven:
     halted: bool                # stopped by ``halt``
 
 
+LAYOUTS = ("single", "vmap", "sequence")
+
+
 def drive(carry, model, params, *, limit, chunk_steps: int = 500, block: int = 50,
-          save: bool = False, batched: bool = False, max_reallocations: int = 8,
+          save: bool = False, layout: str = "single", max_reallocations: int = 8,
           bar=None, halt: Callable | None = None, on_chunk: Callable | None = None) -> Driven:
     """Advance ``carry`` in jitted chunks of ``chunk_steps`` steps (whole blocks of ``block``)
     until every member has reached its t_end, been refused a step, or taken ``limit`` steps
     (an int, or one per member).
 
-    ``batched``: carry, model and params have a leading batch axis (:data:`batched_chunk`).
-    ``save``: keep the state after every block; ``on_chunk(carry, out)`` receives each accepted
-    chunk's output. ``halt(carry)``: a host-side test of each chunk's end state that stops the
-    loop there (no reallocation). ``bar``: a progress bar of the least advanced member's
-    fraction of its t_end, with the steps taken."""
-    fn = batched_chunk if batched else advance_chunk
+    ``layout``: ``'single'`` (one run), ``'vmap'`` (carry, model and params have a leading
+    batch axis: :data:`batched_chunk`, one shared capacity) or ``'sequence'`` (tuples of
+    members of any sizes, each with its own capacity, advanced one after another inside one
+    compiled chunk: :data:`sequence_chunk`). ``save`` (single only): keep the state after every
+    block; ``on_chunk(carry, out)`` receives each accepted chunk's output. ``halt(carry)``: a
+    host-side test of each chunk's end state that stops the loop there (no reallocation).
+    ``bar``: a progress bar of the least advanced member's fraction of its t_end, with the
+    steps taken."""
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
+    if save and layout != "single":
+        raise ValueError("drive: save= needs layout='single'")
+    fn = {"single": advance_chunk, "vmap": batched_chunk, "sequence": sequence_chunk}[layout]
+    seq = layout == "sequence"
+
+    def per_member(tree, get):        # a host array with one entry per member
+        if seq:
+            return np.asarray([np.asarray(fetch(get(m))) for m in tree])
+        return np.atleast_1d(fetch(get(tree)))
+
     n_blocks = max(1, chunk_steps // block)
-    t_end = np.asarray(fetch(model.t_end), float)
+    t_end = per_member(model, lambda m: m.t_end).astype(float)
     compile_time, realloc, steps_run, halted = 0.0, 0, 0, False
     wall0 = time.perf_counter()
     while True:
         call, tc = compiled(fn, carry, model, params, n_blocks=n_blocks, block=block, save=save)
         compile_time += tc
         new, out = call(carry, model, params)
-        codes = np.atleast_1d(fetch(new.status.code))
+        codes = per_member(new, lambda c: c.status.code)
         halted = halt is not None and bool(halt(new))
-        if not halted and realloc < max_reallocations and np.any(codes == Code.OVERFLOW):
-            need = np.max(np.where(codes == Code.OVERFLOW,
-                                   np.atleast_1d(fetch(new.status.value)), 0))
-            grown = model.reallocated(int(need))
-            if grown.n_extra <= MAX_EXTRA:
+        over = codes == Code.OVERFLOW
+        if not halted and realloc < max_reallocations and np.any(over):
+            need = per_member(new, lambda c: c.status.value)
+            if seq:
+                grown = tuple(m.reallocated(int(n)) if o else m
+                              for m, o, n in zip(model, over, need))
+                fits = all(m.n_extra <= MAX_EXTRA for m in grown)
+            else:
+                grown = model.reallocated(int(np.max(np.where(over, need, 0))))
+                fits = grown.n_extra <= MAX_EXTRA
+            if fits:
                 realloc += 1
                 model = grown
                 continue
         carry = new
-        steps_run += (n_blocks if save else int(np.max(fetch(out)))) * block
+        steps_run += (n_blocks if save else int(np.max(per_member(out, lambda n: n)))) * block
         if on_chunk is not None:
             on_chunk(carry, out)
-        t, steps = (np.atleast_1d(a) for a in fetch((carry.t, carry.step)))
+        t, steps = per_member(carry, lambda c: c.t), per_member(carry, lambda c: c.step)
         if bar is not None:
             frac = float(np.min(np.where(codes == Code.OK, np.minimum(t / t_end, 1.0), 1.0)))
-            move_to(bar, frac, **({"t": float(t[0])} if not batched else {}),
+            move_to(bar, frac, **({"t": float(t[0])} if layout == "single" else {}),
                     steps=int(steps.max()))
         if halted or np.all((t >= t_end) | (codes != Code.OK) | (steps >= limit)):
             break

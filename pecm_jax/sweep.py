@@ -45,7 +45,9 @@ class SweepResult:
     ``steps_run`` is the number of lock-step steps the batch executed; ``n_devices`` the devices
     the batch axis was split over; ``k_half`` the final shared neighbour capacity. ``groups``:
     the member indices of each compiled program (one group unless members could not share one;
-    then the costs are summed over the groups, and ``k_half`` is the largest)."""
+    then the costs are summed over the groups, and ``k_half`` is the largest). ``layout``:
+    ``'vmap'`` or ``'sequence'`` (:func:`sweep`); with ``'sequence'`` ``steps_run`` is the
+    longest member's executed steps."""
 
     results: list
     wall_time: float
@@ -55,6 +57,7 @@ class SweepResult:
     k_half: int
     reallocations: int
     groups: list = dataclasses.field(default_factory=list)
+    layout: str = "vmap"
 
     def __len__(self):
         return len(self.results)
@@ -122,8 +125,16 @@ def stack_setups(setups, pad_to: int | None = None, k_half: int | None = None,
 
 def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None = None,
           max_steps: int | None = None, progress: bool | None = None, max_reallocations: int = 8,
-          label: str = "sweep", allocate: bool = True) -> SweepResult:
-    """Run the :class:`~pecm_jax.scene.Setup` s in ``setups`` together in one vmapped program.
+          label: str = "sweep", allocate: bool = True, layout: str = "auto") -> SweepResult:
+    """Run the :class:`~pecm_jax.scene.Setup` s in ``setups`` together in one compiled program.
+
+    ``layout``: ``'vmap'`` stacks the members along a batch axis (padded to the largest, in
+    lock-step, one shared capacity; split over devices with ``shard``); ``'sequence'`` runs
+    them one after another inside one compiled chunk, each at its own size and with its own
+    capacity, so a member costs what its own run costs (one device). ``'auto'``: ``'vmap'``
+    when the members have one (padded) cloud count and step estimates within 25 % of each
+    other (an ensemble of parameter sets), or the batch is sharded; else ``'sequence'`` (a
+    resolution sweep).
 
     Members may differ in cloud count, ΔX, t_end, materials and scheme parameters. Members
     that cannot share one program (another method or scheme options, ``check``, precision or
@@ -153,7 +164,7 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
                                             for k, idx in groups.items()), stacklevel=2)
         kw = dict(chunk_steps=chunk_steps, block=block, shard=shard, max_steps=max_steps,
                   progress=progress, max_reallocations=max_reallocations, label=label,
-                  allocate=allocate)
+                  allocate=allocate, layout=layout)
         parts = [(idx, sweep([setups[i] for i in idx], **kw)) for idx in groups.values()]
         results = [None] * nm
         for idx, part in parts:
@@ -173,13 +184,24 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
     if not shard and jax.process_count() > 1:
         raise ValueError("sweep: shard=False in a multi-process run (jax.distributed); every "
                          "process must take part in the sharded batch")
+    if layout not in ("auto", "vmap", "sequence"):
+        raise ValueError(f"layout must be 'auto', 'vmap' or 'sequence', got {layout!r}")
+    if layout == "sequence" and shard:
+        raise ValueError("sweep: layout='sequence' runs on one device; use shard=False")
+    est = [estimate_steps(s) for s in setups]
+    if layout == "auto":
+        alike = len({s.clouds.n for s in setups}) == 1 and max(est) <= 1.25 * min(est)
+        layout = "vmap" if shard or alike else "sequence"
+    limit = max_steps or (100 * max(est) + 100)
+    if layout == "sequence":
+        return _sequence(setups, limit=limit, chunk_steps=chunk_steps, block=block,
+                         progress=progress, max_reallocations=max_reallocations, label=label,
+                         allocate=allocate)
     n_dev = n_dev_avail if shard else 1
     n_batch = -(-nm // n_dev) * n_dev
     members = setups + [setups[-1]] * (n_batch - nm)     # copies, dropped at the end
     clouds, model, params = stack_setups(members, allocate=allocate)
     n_orig = [int(np.asarray(s.clouds.active).sum()) for s in setups]
-    est = [estimate_steps(s) for s in setups]
-    limit = max_steps or (100 * max(est) + 100)
     carry = jax.vmap(init_carry)(clouds)
     sharding = mesh_sharding(n_dev) if shard else None
     if sharding is not None:
@@ -187,7 +209,7 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
     bar = progress_bar(1.0, f"{label}/{model.opts.method} x{nm}", progress,
                        bar_format=BY_FRACTION)
     d = drive(carry, model, params, limit=limit, chunk_steps=chunk_steps, block=block,
-              batched=True, max_reallocations=max_reallocations, bar=bar)
+              layout="vmap", max_reallocations=max_reallocations, bar=bar)
     bar.close()
     model, realloc = d.model, d.reallocations
     wall, compile_time = d.wall_time, d.compile_time
@@ -210,3 +232,30 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
                        reallocations=realloc, groups=[list(range(nm))])
 
 
+def _sequence(setups, *, limit, chunk_steps, block, progress, max_reallocations, label,
+              allocate) -> SweepResult:
+    """:func:`sweep` with ``layout='sequence'``: the members as tuples, each at its own size
+    and capacity, advanced one after another in one compiled chunk (:func:`pecm_jax.driver.drive`)."""
+    models = tuple(initial_capacity(s.model, s.clouds) if allocate else s.model for s in setups)
+    carry = tuple(init_carry(s.clouds) for s in setups)
+    params = tuple(s.params for s in setups)
+    method = setups[0].model.opts.method
+    bar = progress_bar(1.0, f"{label}/{method} x{len(setups)}", progress, bar_format=BY_FRACTION)
+    d = drive(carry, models, params, limit=limit, chunk_steps=chunk_steps, block=block,
+              layout="sequence", max_reallocations=max_reallocations, bar=bar)
+    bar.close()
+    results = []
+    for s, c, m in zip(setups, d.carry, d.model):
+        t, steps = float(c.t), int(c.step)
+        n = int(np.asarray(s.clouds.active).sum())        # as the vmap layout: no padding
+        cl = jax.tree_util.tree_map(lambda a: a[:n], c.clouds)
+        rep = final_report(c.status, cl, m, t=t, t_end=float(s.model.t_end), steps=steps,
+                           limit=limit, reallocations=d.reallocations, method=method)
+        results.append(Result(setup=dataclasses.replace(s, model=m), clouds=cl, t=t,
+                              steps=steps, status=rep, wall_time=d.wall_time,
+                              compile_time=d.compile_time, k_half=m.k_half, n_extra=m.n_extra,
+                              reallocations=d.reallocations))
+    return SweepResult(results=results, wall_time=d.wall_time, compile_time=d.compile_time,
+                       steps_run=d.steps_run, n_devices=1, k_half=max(m.k_half for m in d.model),
+                       reallocations=d.reallocations, groups=[list(range(len(setups)))],
+                       layout="sequence")

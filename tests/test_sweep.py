@@ -30,13 +30,19 @@ def _short_model1():
     return load_scene("model1").replace(t_end=1.0e-6)
 
 
-def test_vmapped_sweep_of_four_resolutions_equals_four_separate_runs(monkeypatch):
+@pytest.mark.parametrize("layout", ["vmap", "sequence"])
+def test_sweep_of_four_resolutions_equals_four_separate_runs(monkeypatch, layout):
+    """Both layouts: padded members in lock-step under vmap, and members at their own sizes one
+    after another in one program ('sequence', what 'auto' picks for a resolution sweep)."""
     sc = _short_model1()
     dxs = [4e-3, 3e-3, 2e-3, 1.5e-3]
     # a window narrower than the lattice needs: the batch sums the rest as extra pairs
     setups = resolution_setups(sc, "pecm", dxs, k_half=2)
     terminal = fake_terminal(monkeypatch)
-    res = sweep(setups, shard=False)
+    res = sweep(setups, shard=False, layout=layout)
+    assert res.layout == layout
+    if layout == "sequence":
+        assert sweep(setups, shard=False, progress=False).layout == "sequence"    # auto
     bar = terminal.getvalue().split("\r")[-1]       # the bar by the slowest member's t / t_end
     assert bar.startswith("sweep/pecm x4") and "100%" in bar
     assert f"steps={max(r.steps for r in res)}" in bar
@@ -99,13 +105,18 @@ def test_members_that_cannot_share_a_program_are_run_in_groups():
     assert sweep(setups[::2], shard=False, progress=False).groups == [[0, 1]]
 
 
-def test_sweep_reallocates_the_extra_pairs_for_the_whole_batch():
+@pytest.mark.parametrize("layout", ["vmap", "sequence"])
+def test_sweep_reallocates_the_extra_pairs_for_the_whole_batch(layout):
     """RKPM's smoothing lengths grow on Model 3, so its pairs outgrow the first allocation: the
-    batch grows its shared capacity to the largest member's need and reruns the chunk; every
-    member equals its separate run."""
+    batch grows the shared capacity to the largest member's need (vmap), or each member's own
+    (sequence), and reruns the chunk; every member equals its separate run."""
     dxs = [4e-3, 2e-3]
-    res = sweep(resolution_setups("model3", "rkpm", dxs), progress=False, shard=False)
+    res = sweep(resolution_setups("model3", "rkpm", dxs), progress=False, shard=False,
+                layout=layout)
     assert res.reallocations >= 1 and res.ok
+    if layout == "sequence":
+        assert [r.n_extra for r in res] == [run(s, progress=False).n_extra
+                                            for s in resolution_setups("model3", "rkpm", dxs)]
     for dx, r in zip(dxs, res):
         ref = run(build(load_scene("model3"), "rkpm", dx=dx), progress=False)
         assert r.steps == ref.steps
