@@ -2,8 +2,9 @@
 
 One loop, :func:`drive`, advances a carry to its t_end in chunks of jitted ``lax.scan`` blocks
 (:func:`pecm_jax.integrate.advance`) for every kind of run: :func:`run` (one setup, exported as
-``pecm_jax.run``), :func:`pecm_jax.sweep.sweep` (a vmapped batch) and
-:func:`pecm_jax.stress.run_one` (the stress matrix); calibration sizes its runs with :func:`run`.
+``pecm_jax.run``), :func:`pecm_jax.sweep.sweep` (a batch, vmapped or as a sequence of members in
+one program) and :func:`pecm_jax.stress.run_one` (the stress matrix); calibration sizes its
+runs with :func:`run`. A chunk stops after the block in which its run ended.
 Between chunks :func:`drive` reads the status (:mod:`pecm_jax.status`) and moves the progress
 bar. On neighbour overflow it grows the extra-pair capacity to what the refused step needed,
 with headroom, and reruns the chunk from its start (pairs are never dropped; after
