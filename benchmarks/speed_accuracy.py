@@ -165,11 +165,14 @@ def write_doc(rows, taus, args, path, fig_rel, elapsed):
              "t_end, and their mean (`err`). Wall time: one run through the driver "
              "(`pecm_jax.run`), compile excluded (reported separately), best of "
              f"{args.repeats} call(s). Steps and cloud count (real clouds) per run.\n")
-    L.append(f"Measured on a **shared 2-core x86_64 CPU** (other jobs were running; timings are "
-             f"noisy, the minimum of repeats is given), jax {jax.__version__}, Python "
-             f"{platform.python_version()}; the whole script took {elapsed / 60:.1f} min.\n")
-    L.append(f"Of that, {sum(r['compile'] for r in rows) / 60:.1f} min were XLA compiles (the "
-             f"compile column; 8–50 s each under the load, 3–7 s on a quiet machine) and "
+    compiles = [r["compile"] for r in rows if r["compile"] > 0]
+    L.append(f"Measured on {time.strftime('%Y-%m-%d')}: {os.cpu_count()}-core "
+             f"{platform.machine()} CPU, load average {os.getloadavg()[0]:.1f} when this page was written, "
+             f"jax {jax.__version__}, Python {platform.python_version()}, the persistent "
+             f"compilation cache as found; the whole script took {elapsed / 60:.1f} min.\n")
+    L.append(f"Of that, {sum(compiles) / 60:.1f} min were XLA compiles or cache loads (the "
+             f"compile column; {min(compiles, default=0):.1f}–{max(compiles, default=0):.1f} s "
+             f"each, none for a shape already compiled in the process) and "
              f"{sum(r['wall'] for r in rows) / 60:.1f} min the timed runs (the τ_max search and "
              "the repeats are the rest).\n")
     L.append("Reproduce: `python benchmarks/speed_accuracy.py" + (" --quick" if args.quick else "")
