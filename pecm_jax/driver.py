@@ -171,7 +171,7 @@ class Driven:
     reallocations: int
     compile_time: float
     wall_time: float            # compile excluded
-    steps_run: int              # steps executed (lock-step steps for a batch)
+    steps_run: int              # steps executed (a batch: by its longest-running member)
     halted: bool                # stopped by ``halt``
 
 

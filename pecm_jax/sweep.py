@@ -1,19 +1,22 @@
-"""Batched runs: one scene at several resolutions (or parameter sets) in one compiled ``jax.vmap``.
+"""Batched runs: one scene at several resolutions (or parameter sets) in one compiled program.
 
-:func:`sweep` stacks the members' clouds (padded to the largest count with inactive clouds, which
+:func:`sweep` has two layouts, both run by the driver's loop (:func:`pecm_jax.driver.drive`).
+
+``'vmap'`` stacks the members' clouds (padded to the largest count with inactive clouds, which
 take no part in any sum), models (``t_end`` and the material table per member) and parameters,
-and advances them together: a chunk of ``lax.scan`` blocks of :func:`pecm_jax.integrate.advance`,
-vmapped over the batch axis and jitted once. Every member computes its own Δt from its own state
-and is frozen once it reaches its own t_end (or is refused a step), so one shared scan serves
-members of different step counts; the driver loops over chunks until every member is done.
-The loop is the driver's (:func:`pecm_jax.driver.drive`): neighbour overflow in any member grows
-the shared (static) extra-pair capacity and reruns the chunk, so pairs are never dropped.
+and advances them together under ``jax.vmap``. Every member computes its own Δt from its own
+state and is frozen once it reaches its own t_end (or is refused a step), so one shared loop
+serves members of different step counts; neighbour overflow in any member grows the shared
+(static) extra-pair capacity and reruns the chunk, so pairs are never dropped. The members run
+in lock-step: each chunk costs as much as the largest member for as long as the longest runs.
+The predicates of the step's ``lax.cond`` s are made uniform over the batch
+(:func:`pecm_jax.neighbours.uniform`), so they stay branches under the vmap.
 
-The cost of batching: the members run in lock-step, so each chunk costs as much as the largest
-member times the longest run (a coarse member does frozen no-op steps while a fine one is still
-running), and a ``lax.cond`` under ``vmap`` becomes a select, so branches skipped in a single run
-(the sort in :func:`pecm_jax.neighbours.sort_order` while the clouds are in order) are executed.
-``benchmarks/sweep_throughput.py`` measures it.
+``'sequence'`` keeps the members as they are, each at its own size and with its own capacity,
+and one compiled chunk advances them one after another: a member costs what its own run costs.
+``'auto'`` picks it for members of different sizes or step counts (a resolution sweep), and
+``'vmap'`` for an ensemble of one size. ``benchmarks/sweep_throughput.py`` measures both
+against separate runs.
 
 Several devices and hosts: with ``shard=True`` (default: when more than one device is visible)
 the batch axis is split over all devices (:mod:`pecm_jax.distributed`).
