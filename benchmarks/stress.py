@@ -7,6 +7,7 @@ that nothing refused).
                                     [--preset accurate]
     python benchmarks/stress.py report [--tags base ...]     # writes the tables and heat maps
     python benchmarks/stress.py overhead [--sizes 256 10000]  # cost of the runtime diagnostics
+    python benchmarks/stress.py compact [--tags base ...]     # per-case rows into docs/data/
 
 ``run`` sweeps density ratio {1, 1e1, …, 1e8} × pressure ratio {1, 1e2, …, 1e10, ∞} ×
 velocity jump {0, ±1, ±5, ±20 km/s} × {ideal gas, stiffened metal | gas} for each method (the
@@ -17,7 +18,10 @@ on, the default of a run) and ``results/stress/<tag>_<method>_nocheck.json`` (di
 instead of being refused). ``--quick`` runs a reduced matrix (density
 {1, 1e2, 1e5, 1e8} × pressure {1, 1e4, 1e10, ∞} × jump {0, +5, −20 km/s}). ``report`` reads
 those files and prints Markdown tables (counts per class, density ratio ≤ 1e5 and beyond, the
-worst cases) and draws ``docs/figures/stability_<tag>_<method>.png`` heat maps.
+worst cases) and draws ``docs/figures/stability_<tag>_<method>.png`` heat maps. ``compact``
+writes every case's class, error (3 digits), status and steps to
+``docs/data/stress_<tag>_<method>[_nocheck].json``, small enough to commit, so that the counts
+in docs/stability.md can be checked.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "results" / "stress"
 FIG = ROOT / "docs" / "figures"
+DATA = ROOT / "docs" / "data"
 CLASSES = ("accurate", "inaccurate", "stopped", "silent")    # pecm_jax.stress.CLASSES
 SUFFIX = {"on": "", "off": "_nocheck"}                      # file name per diagnostics setting
 
@@ -268,6 +273,29 @@ def cmd_overhead(args):
     return 0
 
 
+def cmd_compact(args):
+    cols = ("material", "density_ratio", "pressure_ratio", "dv", "cls", "error", "status",
+            "steps")
+    three = lambda v: float(f"{v:.3g}") if v is not None and math.isfinite(v) else None
+    for tag in args.tags:
+        for method in ("pecm", "rkpm"):
+            for check in ("on", "off"):
+                d = _load(tag, method, check)
+                if d is None:
+                    continue
+                rows = [[r["material"], r["density_ratio"],
+                         "inf" if r["pressure_ratio"] == math.inf else r["pressure_ratio"],
+                         r["dv"], r["cls"], three(r["error"]),
+                         r["status"]["name"].split(":")[0].split(" (")[0], r["steps"]]
+                        for r in d["rows"]]
+                out = DATA / f"stress_{tag}_{method}{SUFFIX[check]}.json"
+                out.write_text(json.dumps({"meta": d["meta"], "columns": cols, "rows": rows},
+                                          separators=(",", ":")) + "\n")
+                counts = _counts(d["rows"])
+                print(f"wrote {out.relative_to(ROOT)} ({out.stat().st_size // 1024} KB): {counts}")
+    return 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -293,6 +321,9 @@ def main(argv=None):
     p.add_argument("--tags", nargs="+", default=["base"])
     p.add_argument("--worst", type=int, default=8)
     p.set_defaults(fn=cmd_report)
+    c = sub.add_parser("compact", help="per-case rows of finished runs into docs/data/")
+    c.add_argument("--tags", nargs="+", default=["base"])
+    c.set_defaults(fn=cmd_compact)
     o = sub.add_parser("overhead", help="cost of the runtime diagnostics (check on vs off)")
     o.add_argument("--sizes", type=int, nargs="+", default=[256, 10000])
     o.add_argument("--methods", nargs="+", default=["pecm", "rkpm"])

@@ -19,7 +19,7 @@ from pecm_jax.driver import run
 from pecm_jax.scene import SceneError, build, load_scene
 from pecm_jax.smooth import SimpleWave
 from pecm_jax.order import member_errors, observed_order, resolution_setups
-from pecm_jax.sweep import stack_setups, sweep
+from pecm_jax.sweep import program_key, stack_setups, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK = ROOT / "notebooks" / "order_and_cost.ipynb"
@@ -102,7 +102,8 @@ def test_members_that_cannot_share_a_program_are_run_in_groups():
         ref = run(s, progress=False)
         assert r.setup.model.opts.method == s.model.opts.method and r.steps == ref.steps
         np.testing.assert_allclose(r.fields()["rho"], ref.fields()["rho"], rtol=1e-12)
-    assert sweep(setups[::2], shard=False, progress=False).groups == [[0, 1]]
+    key = [program_key(s) for s in setups]
+    assert key[0] == key[2] != key[1]
 
 
 @pytest.mark.parametrize("layout", ["vmap", "sequence"])
