@@ -67,7 +67,7 @@ def test_unrolled_columns_give_the_same_gradient_in_both_modes(small):
     lp = C.log_params(prep.setup.params)
     f = lambda q: C.make_loss(unr)(q)[0]
     g_unr = jax.jit(jax.grad(f))(lp)
-    g_vm = jax.jit(jax.grad(lambda q: C.make_loss(prep)(q)[0]))(lp)
+    g_vm = C.compile_value_and_grad(prep, lp)(lp)[1]    # the program calibration runs (cached)
     tangent = {k: jnp.asarray(1.0 if k == "beta" else 0.0) for k in lp}
     t_unr = float(jax.jit(lambda l: jax.jvp(f, (l,), (tangent,))[1])(lp))
     assert abs(t_unr - float(g_unr["beta"])) <= 1e-10 * abs(float(g_unr["beta"]))
