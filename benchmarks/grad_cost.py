@@ -8,7 +8,7 @@ temporary buffer size for the compiled program (``memory_analysis``) and the pro
 (which includes the ~0.3–0.5 GB of the Python/JAX runtime and the compiler).
 
     python benchmarks/grad_cost.py [--sizes 200 2000] [--steps 1000 10000] [--repeats 2]
-                                   [--block 50] [--unrolled]
+                                   [--block 50] [--unrolled] [--adjoint autodiff|pass]
 
 The scene is paper Model 1 laid out over a fixed 0.1 m domain so that N is set exactly, with
 t_end far away so that every step is a real step (waves reach the boundary ghosts in the long
@@ -16,7 +16,9 @@ runs; the cost of a step does not depend on the state). Runtime diagnostics are 
 (as in calibration). The forward is timed twice: as ``run`` traces it (unrolled pair columns,
 the two stages through a two-trip loop) and as calibration traces its gradient (vmapped pair
 loops, ``Model.pair_loop='vmapped'``, and ``Model.unroll_stages``); the ratio
-is value_and_grad over the faster of the two forwards.
+is value_and_grad over the faster of the two forwards. ``--adjoint pass`` differentiates each
+pair pass with the engine's ``custom_vjp`` (``Model.pair_adjoint='pass'``) instead of JAX's
+transpose of the traced pass.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ import time
 import warnings
 
 
-def _case(n, steps, mode, repeats, block):
+def _case(n, steps, mode, repeats, block, adjoint="autodiff"):
     warnings.simplefilter("ignore")
     import dataclasses
 
@@ -58,6 +60,8 @@ def _case(n, steps, mode, repeats, block):
     if mode in ("vg", "fwd_cal"):   # traced as calibration traces it (see module docstring)
         s = dataclasses.replace(s, model=dataclasses.replace(s.model, unroll_stages=True,
                                                              pair_loop="vmapped"))
+    if mode in ("vg", "vg_run"):
+        s = dataclasses.replace(s, model=dataclasses.replace(s.model, pair_adjoint=adjoint))
     lp = C.log_params(s.params)
     if mode in ("vg", "vg_run"):
         fn = jax.jit(jax.value_and_grad(loss))
@@ -88,8 +92,8 @@ def _case(n, steps, mode, repeats, block):
             "k_half": s.model.k_half}
 
 
-def _run_sub(n, steps, mode, repeats, block):
-    cmd = [sys.executable, __file__, "--_child", f"{n},{steps},{mode},{repeats},{block}"]
+def _run_sub(n, steps, mode, repeats, block, adjoint="autodiff"):
+    cmd = [sys.executable, __file__, "--_child", f"{n},{steps},{mode},{repeats},{block},{adjoint}"]
     out = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if out.returncode != 0:
         raise RuntimeError(f"case N={n} steps={steps} {mode} failed:\n{out.stderr[-3000:]}")
@@ -106,16 +110,19 @@ def main(argv=None):
                     help="also time value_and_grad traced as `run` traces it (unrolled pair "
                          "columns, the two stages through a loop), what a user's own jax.grad "
                          "of pecm_jax.simulate gets")
+    ap.add_argument("--adjoint", default="autodiff", choices=("autodiff", "pass"),
+                    help="how reverse mode differentiates a pair pass (Model.pair_adjoint)")
     ap.add_argument("--_child", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args._child:
-        n, steps, mode, rep, block = args._child.split(",")
-        print(json.dumps(_case(int(n), int(steps), mode, int(rep), int(block))))
+        n, steps, mode, rep, block, adjoint = args._child.split(",")
+        print(json.dumps(_case(int(n), int(steps), mode, int(rep), int(block), adjoint)))
         return
     import jax
     from pecm_jax.tables import markdown_header, markdown_row
     print(f"# gradient cost: jax {jax.__version__}, {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} cores (shared), block {args.block}, best of {args.repeats}")
+          f"{os.cpu_count()} cores (shared), block {args.block}, best of {args.repeats}, "
+          f"pair adjoint {args.adjoint}")
     headers = ["N real (array)", "steps", "fwd s (run)", "fwd s (as traced for grad)",
                "value_and_grad s", "ratio", "compile fwd / vg s", "XLA temp fwd / vg MB",
                "peak RSS fwd / vg MB", "finite"]
@@ -125,11 +132,11 @@ def main(argv=None):
         for steps in args.steps:
             f = _run_sub(n, steps, "fwd", args.repeats, args.block)
             fv = _run_sub(n, steps, "fwd_cal", args.repeats, args.block)
-            g = _run_sub(n, steps, "vg", args.repeats, args.block)
+            g = _run_sub(n, steps, "vg", args.repeats, args.block, args.adjoint)
             ratio = g["time"] / min(f["time"], fv["time"])
             extra = []
             if args.unrolled:
-                u = _run_sub(n, steps, "vg_run", args.repeats, args.block)
+                u = _run_sub(n, steps, "vg_run", args.repeats, args.block, args.adjoint)
                 extra = [f"{u['time']:.2f} ({u['time'] / min(f['time'], fv['time']):.1f})"]
             mb = lambda b: f"{b / 2**20:.0f}" if b >= 0 else "?"
             print(markdown_row([f"{n} ({f['n_all']})", steps, f"{f['time']:.2f}",

@@ -34,10 +34,14 @@ from .scheme import (Options, PairGeometry, Params, Rates, compression_gate,
 from .state import Clouds, MaterialTable
 
 __all__ = ["Scheme", "Side", "Frame", "PairGeometry", "pair_geometry", "pair_sum", "rates",
-           "UNROLL_MAX_K_HALF", "PAIR_LOOPS"]
+           "UNROLL_MAX_K_HALF", "PAIR_LOOPS", "PAIR_ADJOINTS"]
 
 UNROLL_MAX_K_HALF = 8
 PAIR_LOOPS = ("auto", "unrolled", "vmapped")
+#: how reverse mode differentiates a pair pass: ``'autodiff'`` (JAX transposes the traced pass)
+#: or ``'pass'`` (:func:`adjoint_pass`: a ``custom_vjp`` per pass that recomputes each offset's
+#: pair terms in the backward pass and assembles their cotangents offset by offset)
+PAIR_ADJOINTS = ("autodiff", "pass")
 
 
 class Side:
@@ -94,15 +98,17 @@ class Frame:
     reverse-mode calibration traces). The layouts not kept, and their measured costs, are in
     docs/performance.md."""
 
-    def __init__(self, pairs: Pairs, fields: dict, loop: str):
+    def __init__(self, pairs: Pairs, fields: dict, loop: str, adjoint: str = "autodiff"):
         if loop not in ("unrolled", "vmapped"):
             raise ValueError(f"unknown pair loop {loop!r}")
-        self.pairs, self.fields, self.loop = pairs, dict(fields), loop
+        if adjoint not in PAIR_ADJOINTS:
+            raise ValueError(f"pair adjoint must be one of {PAIR_ADJOINTS}, got {adjoint!r}")
+        self.pairs, self.fields, self.loop, self.adjoint = pairs, dict(fields), loop, adjoint
         self.n, self.kh = next(iter(fields.values())).shape[0], pairs.k_half
         self._padded = {}
 
     def with_fields(self, **more) -> "Frame":
-        fr = Frame(self.pairs, {**self.fields, **more}, self.loop)
+        fr = Frame(self.pairs, {**self.fields, **more}, self.loop, self.adjoint)
         fr._padded = dict(self._padded)
         return fr
 
@@ -116,17 +122,29 @@ class Frame:
             return self.pairs.mask[o + self.kh]
         return jax.lax.dynamic_index_in_dim(self.pairs.mask, o + self.kh, keepdims=False)
 
-    def window(self, term, offsets):
-        """Σ of ``term(I, J, M)`` over the window ``offsets`` only (no extra pairs)."""
-        return self._window(term, offsets)
+    def window(self, term, offsets, aux=None):
+        """Σ of ``term(I, J, M)`` over the window ``offsets`` only (no extra pairs); with
+        ``aux`` (a pytree of arrays the term reads), ``term(I, J, M, aux)``."""
+        return self._dispatch(term, list(offsets), aux, extra=False)
 
-    def _window(self, term, offsets):
-        own = Side(lambda k: self.fields[k])
+    def pass_(self, term, offsets, aux=None):
+        """Σ_j of ``term(I, J, M)`` for every cloud i: over the window ``offsets``, then over
+        the extra pairs (segment sum). With ``aux`` (a pytree of arrays the term reads, such
+        as the scheme parameters), ``term(I, J, M, aux)``: with ``adjoint='pass'`` a term may
+        read traced arrays only through its fields and ``aux``."""
+        return self._dispatch(term, list(offsets), aux, extra=True)
 
-        def window(o):
-            return term(own, Side(lambda k: self._col(k, o)), self._mask(o))
+    def _dispatch(self, term, offsets, aux, extra):
+        if not offsets and not (extra and self.pairs.n_extra):
+            raise ValueError("no pairs to sum: an empty window and no extra-pair list")
+        if self.adjoint == "pass":
+            return adjoint_pass(self, term, offsets, aux, extra)
+        return self._sum(_bound(term, aux), offsets, extra)
 
-        return pair_sum(window, offsets, self.loop == "unrolled")
+    def _offset(self, term, o):
+        """The pair terms of window offset ``o`` (per cloud i)."""
+        return term(Side(lambda k: self.fields[k]), Side(lambda k: self._col(k, o)),
+                    self._mask(o))
 
     def _extra(self, term):
         """Σ_j of ``term`` over the extra pairs: both clouds of each pair gathered, the terms
@@ -136,19 +154,69 @@ class Frame:
         seg = lambda a: jax.ops.segment_sum(jnp.where(m, a, 0.0), i, num_segments=self.n)
         return jax.tree_util.tree_map(seg, out)
 
-    def pass_(self, term, offsets):
-        """Σ_j of ``term(I, J, M)`` for every cloud i: over the window ``offsets``, then over
-        the extra pairs (segment sum)."""
-        offsets = list(offsets)
-        if not offsets and not self.pairs.n_extra:
-            raise ValueError("no pairs to sum: an empty window and no extra-pair list")
-        total = self._window(term, offsets) if offsets else None
-        if not self.pairs.n_extra:
+    def _sum(self, term, offsets, extra):
+        total = (pair_sum(lambda o: self._offset(term, o), offsets, self.loop == "unrolled")
+                 if offsets else None)
+        if not (extra and self.pairs.n_extra):
             return total
-        extra = self._extra(term)
+        more = self._extra(term)
         if total is None:
-            return extra
-        return jax.tree_util.tree_map(lambda a, b: a + b, total, extra)
+            return more
+        return jax.tree_util.tree_map(lambda a, b: a + b, total, more)
+
+
+def _bound(term, aux):
+    return term if aux is None else (lambda I, J, M: term(I, J, M, aux))
+
+
+def _inexact(a) -> bool:
+    return jnp.issubdtype(jnp.result_type(a), jnp.inexact)
+
+
+def adjoint_pass(fr: Frame, term, offsets, aux, extra: bool):
+    """One pair pass of ``fr`` (window ``offsets``, and the extra pairs if ``extra``) as a
+    ``jax.custom_vjp``: the forward pass is the plain pass; the backward pass takes, offset by offset, JAX's VJP of that offset's pair
+    terms (recomputed from the per-cloud fields, none stored) and adds the cotangents of the
+    fields and of ``aux``; then the extra pairs' VJP. So a new term needs no hand-written
+    adjoint, and the residuals of a pass are its per-cloud inputs only. Reverse mode only:
+    ``jax.jvp`` through it raises JAX's error for forward mode of a ``custom_vjp``.
+
+    With ``loop='unrolled'`` the offsets are traced one after the other, with ``'vmapped'`` the
+    backward pass loops over them (``lax.fori_loop``, one traced body)."""
+    floats = {k: v for k, v in fr.fields.items() if _inexact(v)}
+    others = {k: v for k, v in fr.fields.items() if not _inexact(v)}
+    loop = fr.loop
+
+    def frame(ff, oth, pairs):
+        return Frame(pairs, {**ff, **oth}, loop)
+
+    def plain(ff, ax, oth, pairs):
+        return frame(ff, oth, pairs)._sum(_bound(term, ax), offsets, extra)
+
+    run = jax.custom_vjp(plain)
+
+    def fwd(ff, ax, oth, pairs):
+        return plain(ff, ax, oth, pairs), (ff, ax, oth, pairs)
+
+    def bwd(res, ct):
+        ff, ax, oth, pairs = res
+        vjp = lambda f: jax.vjp(f, ff, ax)[1](ct)
+        one = lambda o: vjp(lambda ff, ax: frame(ff, oth, pairs)._offset(_bound(term, ax), o))
+        add = lambda a, b: jax.tree_util.tree_map(jnp.add, a, b)
+        acc = jax.tree_util.tree_map(jnp.zeros_like, (ff, ax))
+        if offsets and loop == "unrolled":
+            for o in offsets:
+                acc = add(acc, one(o))
+        elif offsets:
+            offs = jnp.asarray(offsets, jnp.int32)
+            acc = jax.lax.fori_loop(0, len(offsets), lambda k, a: add(a, one(offs[k])), acc)
+        if extra and pairs.n_extra:
+            acc = add(acc, vjp(lambda ff, ax: frame(ff, oth, pairs)._extra(_bound(term, ax))))
+        g_ff, g_ax = acc
+        return g_ff, g_ax, None, None
+
+    run.defvjp(fwd, bwd)
+    return run(floats, aux, others, fr.pairs)
 
 
 class Scheme(abc.ABC):
@@ -231,13 +299,14 @@ def _scheme(opts: Options) -> Scheme:
 
 
 def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opts: Options,
-          loop: str = "auto") -> Rates:
+          loop: str = "auto", adjoint: str = "autodiff") -> Rates:
     """Time derivatives of (x, v, ρ, e, h) of every cloud (ghost and padding rates are zeroed
     by the integrator, not here): dx/dt = v, dh/dt = −(h/ρ) dρ/dt, and the scheme's dρ/dt,
     dv/dt, de/dt from its pair terms (the passes of this module); returned in cloud order.
 
     ``loop``: ``'unrolled'`` window offsets, ``'vmapped'`` (one traced body; what reverse-mode
-    calibration uses), or ``'auto'`` (unrolled up to k_half = 8)."""
+    calibration uses), or ``'auto'`` (unrolled up to k_half = 8). ``adjoint``: how reverse mode
+    differentiates each pair pass (:data:`PAIR_ADJOINTS`)."""
     if loop not in PAIR_LOOPS:
         raise ValueError(f"pair loop must be one of {PAIR_LOOPS}, got {loop!r}")
     scheme = _scheme(opts)
@@ -258,7 +327,7 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
     f.update(scheme.cloud_fields({**f, "material": cs.material}, opts, mats))
     if opts.heat_pairs == "same_material":
         f["mat"] = cs.material
-    fr = Frame(pairs, f, loop)
+    fr = Frame(pairs, f, loop, adjoint)
     n_c = opts.n_c
     offs = list(pairs.offsets)
     # With n_c = 0 the self pair's gradient C_i ∇W(0) vanishes: it enters only the moments.
@@ -340,13 +409,13 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
         more.update({k: cb(q) for k, q in slopes.items()})
     fr = fr.with_fields(**more)
 
-    def pass_rates(I, J, M):
+    def pass_rates(I, J, M, prm):
         pv = common(I, J, M)
         if scheme.uses_factor_inputs:
-            pv.update(factor_inputs(I, J, M, params, opts))
-        return scheme.rate_terms(I, J, pv, params, opts)
+            pv.update(factor_inputs(I, J, M, prm, opts))
+        return scheme.rate_terms(I, J, pv, prm, opts)
 
-    sums = fr.pass_(pass_rates, offs_pairs)
+    sums = fr.pass_(pass_rates, offs_pairs, aux=params)
     drho, dv, de = scheme.finish(sums, f)
     dh = -(h / rho) * drho
     if scheme.energy == "total":

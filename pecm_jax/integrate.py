@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array
 
-from .engine import PAIR_LOOPS, rates
+from .engine import PAIR_ADJOINTS, PAIR_LOOPS, rates
 from .kernels import get_kernel
 from .neighbours import Capacity, find_pairs, uniform
 from .scheme import Options, Params, eos
@@ -53,6 +53,10 @@ class Model(eqx.Module):
     ``unroll_stages`` (static) traces the two stages of a step one after the other instead of
     through a two-trip loop: the same values and a larger program, without the loop's
     checkpointed trips in reverse mode; calibration uses it (costs in docs/performance.md).
+    ``pair_adjoint`` (static): how reverse mode differentiates each pair pass —
+    ``'autodiff'`` (JAX transposes the traced pass; forward mode works too) or ``'pass'``
+    (:func:`pecm_jax.engine.adjoint_pass`, a ``custom_vjp`` per pass: the same gradient, and
+    ``jax.jvp``/``jax.jacfwd`` raise JAX's error for forward mode of a ``custom_vjp``).
     """
 
     mats: MaterialTable
@@ -63,12 +67,16 @@ class Model(eqx.Module):
     unroll_stages: bool = eqx.field(static=True, default=False)
     n_extra: int = eqx.field(static=True, default=64)
     pair_loop: str = eqx.field(static=True, default="auto")
+    pair_adjoint: str = eqx.field(static=True, default="autodiff")
     batch_axis: str | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
         Capacity(self.k_half, self.n_extra)
         if self.pair_loop not in PAIR_LOOPS:
             raise ValueError(f"pair_loop must be one of {PAIR_LOOPS}, got {self.pair_loop!r}")
+        if self.pair_adjoint not in PAIR_ADJOINTS:
+            raise ValueError(f"pair_adjoint must be one of {PAIR_ADJOINTS}, "
+                             f"got {self.pair_adjoint!r}")
 
     @property
     def capacity(self) -> Capacity:
@@ -210,7 +218,8 @@ def step(carry: Carry, model: Model, params: Params) -> Carry:
         pairs = find_pairs(at.x, at.h, at.active, model.capacity, support, opts.kernel_h,
                            model.batch_axis)
         frac = jnp.where(k == 0, 0.5, 1.0).astype(dt.dtype)
-        nxt = _apply(cl, rates(at, pairs, model.mats, params, opts, model.pair_loop), frac * dt)
+        r = rates(at, pairs, model.mats, params, opts, model.pair_loop, model.pair_adjoint)
+        nxt = _apply(cl, r, frac * dt)
         first = jnp.where(over, first, pairs.first_overflow)
         return nxt, over | pairs.overflow, first, jnp.maximum(need, pairs.need)
 

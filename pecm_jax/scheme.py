@@ -286,8 +286,13 @@ def limited_difference(f_ij, g_i, g_j, r):
     ``Options(reconstruct='van_leer')``."""
     a_i, a_j = g_i * r, g_j * r
     prod = a_i * a_j
-    ok = prod > 0.0
-    phi = jnp.where(ok, 4.0 * prod / jnp.where(ok, (a_i + a_j) ** 2, 1.0), 0.0)
+    # φ = 4 (a_i/s)(a_j/s), s = a_i + a_j: the derivative then holds s⁻², not s⁻⁴, which stays
+    # finite in float32 for the jumps of Pa-scale pressures; below prod = √(smallest normal)
+    # (float32: 1e-19) φ is taken as 0, where its term ½ φ s is below 1e-9 anyway: a product
+    # the CPU flushes to zero would otherwise leave 0/0 in the gradient (double where).
+    ok = prod > jnp.sqrt(jnp.finfo(jnp.result_type(prod)).tiny)
+    s = jnp.where(ok, a_i + a_j, 1.0)
+    phi = jnp.where(ok, 4.0 * (a_i / s) * (a_j / s), 0.0)
     rec = f_ij - 0.5 * phi * (a_i + a_j)
     # the midpoint values stay between f_i and f_j: the reconstructed jump keeps the raw jump's
     # sign and is no larger (no anti-diffusion where a jump is spread over several clouds)
