@@ -65,11 +65,17 @@ jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from scipy.integrate import solve_ivp  # noqa: E402
-from scipy.optimize import brentq  # noqa: E402
 
 from .materials import EOS, Material, check_state  # noqa: E402
 from .tables import markdown  # noqa: E402
+
+
+def brentq(f, a, b, **kw):
+    """``scipy.optimize.brentq``, imported on first use: a process that needs no exact
+    solution does not import scipy (docs/performance.md, "Process phases")."""
+    from scipy.optimize import brentq as _brentq
+    return _brentq(f, a, b, **kw)
+
 
 __all__ = ["Wave", "RiemannSolution", "solve", "ExactSolverError", "ODE_RTOL", "paper_model", "paper_models", "sod", "noh",
            "REGION_NAMES", "summary_markdown", "main"]
@@ -612,6 +618,7 @@ class _Isentrope:
             self.reason = "floor"
             self.pieces = [(self.qK, self.qK, lambda q: np.array([e, 0.0]))]
         for q1 in stops:
+            from scipy.integrate import solve_ivp  # on first use, as brentq
             sol = solve_ivp(rhs, (q0, q1), y0, method="DOP853", rtol=ODE_RTOL, atol=atol,
                             dense_output=True, events=events)
             if sol.status < 0:    # pragma: no cover
