@@ -70,3 +70,36 @@ def test_extra_pairs_equal_a_wide_window(name, method, dx, k_wide):
     for k in ("x", "v", "rho", "e", "h"):
         x, y = np.asarray(getattr(a.clouds, k)), np.asarray(getattr(b.clouds, k))
         assert np.max(np.abs(x - y)) <= 1e-12 * np.max(np.abs(y)), k
+
+
+@pytest.mark.parametrize("preset,options", [(None, {"reconstruct": "van_leer"}),
+                                            ("accurate", {})])
+def test_float32_rate_gradients_are_finite_at_the_parameter_edges(preset, options):
+    """Reverse mode through one rate evaluation of a Sod state in float32 is finite for the
+    fields and every parameter, at Table III / the preset's values and at the edges θ = 0,
+    ε = 0, η = 0, α = β = 0, δ = 0, g1 = g2 = 0. (The van Leer limiter's φ = 4ab/(a+b)² left
+    0/0 in this gradient in float32, where small slopes flush to zero.)"""
+    from pecm_jax.engine import rates
+    s = pj.build(pj.load_scene("sod"), "pecm", dx=1 / 90, check=False, preset=preset,
+                 options=options)
+    c64 = pj.simulate(s.clouds, s.model, s.params, n_steps=60, block=30).clouds
+    f32 = lambda t: jax.tree_util.tree_map(
+        lambda a: a.astype(jnp.float32) if jnp.issubdtype(jnp.asarray(a).dtype, jnp.floating)
+        else a, t)
+    c, mats = f32(c64), f32(s.model.mats)
+    pairs = pj.find_pairs(c.x, c.h, c.active, s.model.capacity, 2.0, s.model.opts.kernel_h)
+
+    @jax.jit
+    def grads(prm):
+        def f(x, v, rho, e, prm):
+            r = rates(dataclasses.replace(c, x=x, v=v, rho=rho, e=e), pairs, mats, prm,
+                      s.model.opts)
+            return jnp.sum(jnp.where(c.real, jnp.tanh(r.v) + jnp.tanh(r.e), 0.0))
+        return jax.grad(f, argnums=(0, 1, 2, 3, 4))(c.x, c.v, c.rho, c.e, prm)
+
+    for edge in ({}, {"theta": 0.0}, {"eps": 0.0}, {"eta": 0.0}, {"alpha": 0.0, "beta": 0.0},
+                 {"delta": 0.0}, {"g1": 0.0, "g2": 0.0}):
+        prm = dataclasses.replace(s.params, **{k: jnp.asarray(v) for k, v in edge.items()})
+        leaves = jax.tree_util.tree_leaves(grads(prm.astype(jnp.float32)))
+        assert all(bool(jnp.all(jnp.isfinite(g))) for g in leaves), edge
+        assert any(float(jnp.max(jnp.abs(g))) > 0 for g in leaves[:4]), edge
