@@ -175,11 +175,12 @@ def _inexact(a) -> bool:
 
 def adjoint_pass(fr: Frame, term, offsets, aux, extra: bool):
     """One pair pass of ``fr`` (window ``offsets``, and the extra pairs if ``extra``) as a
-    ``jax.custom_vjp``: the forward pass is the plain pass; the backward pass takes, offset by offset, JAX's VJP of that offset's pair
-    terms (recomputed from the per-cloud fields, none stored) and adds the cotangents of the
-    fields and of ``aux``; then the extra pairs' VJP. So a new term needs no hand-written
-    adjoint, and the residuals of a pass are its per-cloud inputs only. Reverse mode only:
-    ``jax.jvp`` through it raises JAX's error for forward mode of a ``custom_vjp``.
+    ``jax.custom_vjp``: the forward pass is the plain pass; the backward pass takes, offset by
+    offset, JAX's VJP of that offset's pair terms (recomputed from the per-cloud fields, none
+    stored) and adds the cotangents of the fields and of ``aux``; then the extra pairs' VJP.
+    So a new term needs no hand-written adjoint, and the residuals of a pass are its per-cloud
+    inputs only. Reverse mode only: ``jax.jvp`` through it raises JAX's error for forward mode
+    of a ``custom_vjp``.
 
     With ``loop='unrolled'`` the offsets are traced one after the other, with ``'vmapped'`` the
     backward pass loops over them (``lax.fori_loop``, one traced body)."""
