@@ -11,18 +11,54 @@ XLA's compiled programs are kept on disk, so a second process that runs the same
 - A directory that cannot be created or written gives a warning, and runs go on uncached.
 
 Every program is cached, however short its compile (JAX's default skips those under 1 s).
+
+Within a process, :class:`Compiled` keeps compiled programs by key (the driver's chunks, the
+calibration's value_and_grad), the most recently used ones only.
 """
 
 from __future__ import annotations
 
+import collections
 import os
 import tempfile
+import time
 import warnings
 from pathlib import Path
 
 import jax
 
-__all__ = ["enable_compilation_cache", "cache_dir"]
+__all__ = ["enable_compilation_cache", "cache_dir", "Compiled"]
+
+
+class Compiled:
+    """Compiled programs by key, kept for the process: the ``size`` most recently used (a long
+    session of many shapes, such as the stress matrix or a test suite, does not keep every
+    executable it ever compiled)."""
+
+    def __init__(self, size: int = 64):
+        self.size, self._d = int(size), collections.OrderedDict()
+
+    def get(self, key, make):
+        """``(program, seconds)``: the program kept for ``key``, or ``make()`` compiled now,
+        and the seconds its compile took (0 when it was kept)."""
+        if key in self._d:
+            self._d.move_to_end(key)
+            return self._d[key], 0.0
+        t0 = time.perf_counter()
+        exe = make()
+        self._d[key] = exe
+        while len(self._d) > self.size:
+            self._d.popitem(last=False)
+        return exe, time.perf_counter() - t0
+
+    def __contains__(self, key):
+        return key in self._d
+
+    def __len__(self):
+        return len(self._d)
+
+    def clear(self):
+        self._d.clear()
 
 _OFF = {"off", "0", "none", "false", ""}
 

@@ -51,6 +51,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .cache import Compiled
 from .integrate import Model, simulate
 from .metrics import FIELDS, errors_against
 from .progress import bar as progress_bar
@@ -229,15 +230,17 @@ def compile_value_and_grad(prep: Prepared, logp: dict, *, smooth: float = 1e-4, 
     key = (prep.label, prep.spec, prep.n_steps, prep.block, prep.model.capacity, smooth,
            tuple(fields), tuple(sorted(logp)), tuple(sorted(prep.setup.params.to_dict().items())),
            prep.setup.clouds.n)
-    if key not in _COMPILED:
+    def make():
         fn = jax.jit(jax.value_and_grad(make_loss(prep, smooth=smooth, fields=fields),
                                         has_aux=True))
-        _COMPILED[key] = fn.lower(logp).compile()
-    return _COMPILED[key]
+        return fn.lower(logp).compile()
+
+    return _COMPILED.get(key, make)[0]
 
 
-_COMPILED: dict = {}   # compiled value_and_grad per (scene, size, steps, parameters): reused by
-#                        every calibrate() call in this process
+# compiled value_and_grad per (scene, size, steps, parameters): reused by every calibrate()
+# call in this process
+_COMPILED = Compiled()
 
 
 def log_params(params, names=DEFAULT_NAMES) -> dict:

@@ -27,6 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .cache import Compiled
 from .integrate import advance, init_carry, stable_dt
 from .kernels import get_kernel
 from .neighbours import MAX_EXTRA, allocate
@@ -125,7 +126,7 @@ sequence_chunk = _sequence_chunk_fn()
 any sizes, each with its own capacity), one after another in one compiled program; returns
 the tuples of carries and of blocks run."""
 
-_COMPILED: dict = {}      # compiled chunks by input signature, kept for the process
+_COMPILED = Compiled()      # compiled chunks by input signature, kept for the process
 
 
 def _signature(tree, *extra):
@@ -143,11 +144,7 @@ def compiled(fn, carry, model, params, **static) -> tuple[Callable, float]:
     static arguments, and the seconds spent compiling it now (0 when this process compiled
     the same signature before)."""
     key = _signature((carry, model, params), id(fn), *sorted(static.items()))
-    if key in _COMPILED:
-        return _COMPILED[key], 0.0
-    t0 = time.perf_counter()
-    _COMPILED[key] = fn.lower(carry, model, params, **static).compile()
-    return _COMPILED[key], time.perf_counter() - t0
+    return _COMPILED.get(key, lambda: fn.lower(carry, model, params, **static).compile())
 
 
 def fetch(tree):

@@ -1,3 +1,4 @@
+import gc
 import io
 import os
 import sys
@@ -17,6 +18,20 @@ jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
 
 import pecm_jax  # noqa: E402,F401
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_programs():
+    """After each test module, drop the programs this process keeps compiled (JAX's own caches
+    and the package's, :class:`pecm_jax.cache.Compiled`), so that the suite's process does not
+    hold every executable of every module; later modules load theirs from the persistent
+    compilation cache."""
+    yield
+    from pecm_jax import calibrate, driver
+    jax.clear_caches()
+    driver._COMPILED.clear()
+    calibrate._COMPILED.clear()
+    gc.collect()
 
 
 class Terminal(io.StringIO):

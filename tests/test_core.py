@@ -329,3 +329,17 @@ def test_gradient_through_a_whole_run_matches_finite_differences():
     eps = 1e-5
     fd = (float(f(a0 + eps)) - float(f(a0 - eps))) / (2 * eps)
     assert abs(float(g) - fd) <= 1e-4 * abs(fd)
+
+
+def test_compiled_programs_kept_are_the_most_recently_used():
+    from pecm_jax.cache import Compiled
+    made = []
+    kept = Compiled(size=2)
+    make = lambda k: (lambda: made.append(k) or f"exe-{k}")
+    assert kept.get("a", make("a"))[0] == "exe-a"
+    kept.get("b", make("b"))
+    assert kept.get("a", make("a"))[0] == "exe-a" and made == ["a", "b"]   # kept: not made
+    kept.get("c", make("c"))                  # evicts b, the least recently used
+    assert "a" in kept and "c" in kept and "b" not in kept and len(kept) == 2
+    kept.get("b", make("b"))
+    assert made == ["a", "b", "c", "b"]
