@@ -27,7 +27,9 @@ from pathlib import Path
 
 import jax
 
-__all__ = ["enable_compilation_cache", "cache_dir", "Compiled"]
+__all__ = ["enable_compilation_cache", "cache_dir", "Compiled", "release_compiled"]
+
+_KEEPERS: list = []   # every Compiled of the process (release_compiled empties them)
 
 
 class Compiled:
@@ -37,6 +39,7 @@ class Compiled:
 
     def __init__(self, size: int = 64):
         self.size, self._d = int(size), collections.OrderedDict()
+        _KEEPERS.append(self)
 
     def get(self, key, make):
         """``(program, seconds)``: the program kept for ``key``, or ``make()`` compiled now,
@@ -59,6 +62,15 @@ class Compiled:
 
     def clear(self):
         self._d.clear()
+
+
+def release_compiled() -> None:
+    """Drop every compiled program this process keeps in memory — the package's
+    (:class:`Compiled`) and JAX's own caches — for a long session that moves on to other
+    shapes. Programs compiled again later load from the persistent compilation cache."""
+    for keeper in _KEEPERS:
+        keeper.clear()
+    jax.clear_caches()
 
 _OFF = {"off", "0", "none", "false", ""}
 

@@ -27,10 +27,8 @@ def _release_compiled_programs():
     hold every executable of every module; later modules load theirs from the persistent
     compilation cache."""
     yield
-    from pecm_jax import calibrate, driver
-    jax.clear_caches()
-    driver._COMPILED.clear()
-    calibrate._COMPILED.clear()
+    from pecm_jax.cache import release_compiled
+    release_compiled()
     gc.collect()
 
 

@@ -343,3 +343,6 @@ def test_compiled_programs_kept_are_the_most_recently_used():
     assert "a" in kept and "c" in kept and "b" not in kept and len(kept) == 2
     kept.get("b", make("b"))
     assert made == ["a", "b", "c", "b"]
+    from pecm_jax.cache import release_compiled
+    release_compiled()
+    assert len(kept) == 0
