@@ -239,6 +239,11 @@ class Scheme(abc.ABC):
     #: the pair values of :func:`factor_inputs` (the paper's modularizing factors) are handed to
     #: :meth:`rate_terms`
     uses_factor_inputs: bool = True
+    #: True: the scheme evolves each cloud's volume through the faces it shares with its nearest
+    #: neighbour on either side (:meth:`face_terms` of each cloud and the previous and the next
+    #: along x, then :meth:`volume_rate`); the engine hands dV/dt to :meth:`finish` as
+    #: ``f['dV']``
+    faces: bool = False
 
     def slope_terms(self, I: Side, J: Side, g: PairGeometry):
         """Per-pair terms of the scheme's slope pass (only if :attr:`own_slopes`); ``g``: the
@@ -247,6 +252,16 @@ class Scheme(abc.ABC):
 
     def slopes(self, sums) -> dict:
         """Per-cloud fields (name → array) from the summed :meth:`slope_terms`."""
+        raise NotImplementedError
+
+    def face_terms(self, I: Side, J: Side, g: PairGeometry, params: Params, opts: Options):
+        """Per-face values of the face between cloud i and the next cloud j along x (only if
+        :attr:`faces`; ``g.mask`` is False where j is not i's neighbour)."""
+        raise NotImplementedError
+
+    def volume_rate(self, lo, hi, f: dict):
+        """dV/dt of every cloud from the :meth:`face_terms` of its faces with the previous
+        (``lo``) and the next (``hi``) cloud along x."""
         raise NotImplementedError
 
     def cloud_fields(self, f: dict, opts: Options, mats: MaterialTable) -> dict:
@@ -416,11 +431,20 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
             pv.update(factor_inputs(I, J, M, prm, opts))
         return scheme.rate_terms(I, J, pv, prm, opts)
 
+    if scheme.faces:
+        # the faces between each cloud and its neighbours along x (window offsets −1 and +1 of
+        # the sorted frame; each face is evaluated by both of its clouds, with the same value)
+        face = lambda I, J, M, prm: scheme.face_terms(I, J, geo(I, J, M), prm, opts)
+        f["dV"] = scheme.volume_rate(fr.window(face, [-1], aux=params),
+                                     fr.window(face, [1], aux=params), f)
     sums = fr.pass_(pass_rates, offs_pairs, aux=params)
     drho, dv, de = scheme.finish(sums, f)
     dh = -(h / rho) * drho
     if scheme.energy == "total":
         dE = de
+        if scheme.faces:
+            dv, drho, dE, dh, dV = pairs.to_clouds(dv, drho, dE, dh, f["dV"])
+            return Rates(x=clouds.v, v=dv, rho=drho, e=dE - clouds.v * dv, h=dh, E=dE, V=dV)
         dv, drho, dE, dh = pairs.to_clouds(dv, drho, dE, dh)
         return Rates(x=clouds.v, v=dv, rho=drho, e=dE - clouds.v * dv, h=dh, E=dE)
     dv, drho, de, dh = pairs.to_clouds(dv, drho, de, dh)

@@ -17,19 +17,22 @@ et al. 2011, MNRAS 417; Puri & Ramachandran 2014, J. Comput. Phys. 270):
 - the total specific energy E = e + v²/2 is evolved with the work of the same forces at the
   interface velocity, m_i dE_i/dt = Σ_j F_ij · v*_ij: since F_ji = −F_ij and v*_ji = v*_ij,
   Σ_i m_i E_i is conserved to round-off, in time as well (the integrator updates E, not e);
-- the continuity equation (23) takes a pair velocity v_c in place of v_ij + Φ_ij,
-  dρ_i/dt = ρ_i Σ_j b_j 2 (v_i − v_c,ij) ∇_iW^R_ij: v* across the material interface, and
-  between clouds of one material the pressure-driven :func:`continuity_velocity` (in smooth
-  flow both tend to (v_i + v_j)/2, and the equation to eq. 23 with Φ = 0). Mass is Σ_i m_i,
-  constant.
+- the continuity equation (23) is replaced by the Lagrangian volume equation of each cloud,
+  dV_i/dt = v*_{i+½} − v*_{i−½} (:func:`volume_rate`), V = m/ρ, over the faces the cloud
+  shares with its nearest neighbour on either side along x, each moving with the Riemann
+  velocity of that pair; a face's velocity is shared by its two clouds, so Σ_i V_i is
+  conserved face by face (and in time: the integrator updates V, not ρ). Mass is Σ_i m_i,
+  constant. Without it (the earlier form dρ_i/dt = ρ_i Σ_j b_j 2 (v_i − v_c,ij) ∇_iW^R_ij,
+  not conservative) a shock left a ΔX-independent density offset behind it (Sod +0.34 %),
+  which held the observed order to 0.89–0.90. The faces are a 1D construction (the nearest
+  neighbours along x; in more dimensions they would need effective face areas).
 
 PECM's mass-weighted kernel W^P (16)–(18) is *not* used: in an antisymmetric force it breaks
 Model 2's exactness (see :func:`antisymmetric_gradient`).
 
 Parameters (array leaves of :class:`~pecm_jax.scheme.Params`): α scales the acoustic impedance
-ρc and β the shock term of the two-shock impedance; δ the pressure-driven term of the
-continuity equation (the part of PECM's Φ, eq. 22); τ is the CFL number. The other Table III
-parameters (ε, g1, g2, η, θ) take no part.
+ρc and β the shock term of the two-shock impedance; τ is the CFL number. The other Table III
+parameters (δ, ε, g1, g2, η, θ) take no part.
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ from .kernels import get_kernel
 from .scheme import Options, Params, PairGeometry, corrected_gradient
 
 __all__ = ["GodunovPECM", "midpoint_states", "riemann_two_shock", "antisymmetric_gradient",
-           "godunov_rate_terms"]
+           "godunov_rate_terms", "volume_rate"]
 
 
 def one_sided_slope_terms(qs_i, qs_j, w, d, M):
@@ -109,21 +112,20 @@ def riemann_two_shock(p_l, u_l, w_l, p_r, u_r, w_r, p_floor, mask):
     return jnp.maximum(p_star, p_floor), u_star
 
 
-def continuity_velocity(p_l, u_l, w_l, p_r, u_r, w_r, delta, mask):
-    """The pair velocity of the continuity equation between clouds of one material,
-    u_c = (u_l + u_r)/2 + δ (p_l − p_r)/(W_l + W_r): the mean velocity plus δ times the
-    pressure-driven part of the Riemann solver's u*. On a pair it plays the part of PECM's
-    velocity factor Φ (22), δ h (p_i − p_j)/(c ρ) ∼ δ (p_l − p_r)/(W_l + W_r), with the same
-    parameter δ. δ = 0 is the plain continuity equation (clouds move with v, so their density
-    follows their spacing; Sod's contact converges at order 0.7 in e); δ = 1 is u* without its
-    impedance-weighted mean (Sod's post-shock plateau keeps an offset, order 0.8 in p). The
-    preset's δ = 0.4 balances Sod and Model 1 (docs/accurate_scheme.md). u* itself,
-    inside one material, compresses the light side of a shock too much (Noh's plateau 4.6 %
-    too dense); across the material interface the scheme takes u* (the interface moves with
-    it)."""
-    den = w_l + w_r
-    ok = mask & (den > 0.0)
-    return 0.5 * (u_l + u_r) + delta * jnp.where(ok, (p_l - p_r) / jnp.where(ok, den, 1.0), 0.0)
+def volume_rate(has_hi, v_hi, has_lo, v_lo, v):
+    """dV_i/dt of a cloud from the velocities of its two faces (its nearest neighbours along x):
+    the Lagrangian volume equation dV_i/dt = v*_{i+½} − v*_{i−½}, with v* the Riemann velocity
+    of each face (:func:`riemann_two_shock`). Each face's velocity is shared by its two clouds,
+    so Σ_i V_i changes only by the velocities of the outermost faces: the volume is conserved
+    pair by pair, as momentum and energy are, and the post-shock state satisfies the
+    Rankine–Hugoniot conditions (no ΔX-independent offset behind a shock; the observed order on
+    Sod and Model 1 is 1). A face that is missing (no neighbour within the support, or a gap
+    opening: a free surface) moves as the mirror of the cloud's other face about the cloud,
+    v_face = 2 v_i − v_other (a cloud with neither keeps its volume)."""
+    both = has_hi & has_lo
+    return jnp.where(both, v_hi - v_lo,
+                     jnp.where(has_lo, 2.0 * (v - v_lo),
+                               jnp.where(has_hi, 2.0 * (v_hi - v), 0.0)))
 
 
 def antisymmetric_gradient(b_i, b_j, grad_ij, grad_ji):
@@ -136,14 +138,13 @@ def antisymmetric_gradient(b_i, b_j, grad_ij, grad_ji):
     return b_i * b_j * (grad_ij - grad_ji)
 
 
-def godunov_rate_terms(b_j, v_i, v_c, v_star, p_star, G, grad_r):
-    """Pair terms of the conservative PECM rates, before the outer ρ_i and 1/m_i:
+def godunov_rate_terms(p_star, v_star, G):
+    """Pair terms of the conservative PECM momentum and energy, before the outer 1/m_i:
 
-        dρ_i/dt = ρ_i Σ_j b_j 2 (v_i − v_c,ij) ∇_iW^R_ij           (v_c: continuity_velocity)
         dv_i/dt = −(1/m_i) Σ_j P*_ij G_ij
         dE_i/dt = −(1/m_i) Σ_j P*_ij v*_ij G_ij                   (E = e + v²/2)
     """
-    return (2.0 * b_j * (v_i - v_c) * grad_r, -p_star * G, -p_star * v_star * G)
+    return (-p_star * G, -p_star * v_star * G)
 
 
 class GodunovPECM(Scheme):
@@ -153,6 +154,7 @@ class GodunovPECM(Scheme):
     energy = "total"
     own_slopes = True
     uses_factor_inputs = False
+    faces = True
 
     def slope_terms(self, I: Side, J: Side, g: PairGeometry):
         """One-sided slopes of v and p (:func:`one_sided_slope_terms`) from the nearest
@@ -175,8 +177,41 @@ class GodunovPECM(Scheme):
         never goes below what the material can hold."""
         nt = mats.no_tension[f["material"]]
         p_vac = mats.pressure(1e-9 * f["rho"], f["e"], f["material"])
-        return {"p_floor": jnp.where(nt, 0.0, jnp.minimum(p_vac, 0.0)).astype(f["p"].dtype),
-                "mat": f["material"]}
+        return {"p_floor": jnp.where(nt, 0.0, jnp.minimum(p_vac, 0.0)).astype(f["p"].dtype)}
+
+    def pair_riemann(self, I: Side, J: Side, M, r, params: Params, opts: Options):
+        """The Riemann problem of the pair (i, j) along its axis s = sign(x_i − x_j), between
+        the clouds' midpoint states (:func:`midpoint_states`): (P*, v*, coupled), with P*
+        floored at the pair's pressure floor, v* = s u* in the lab frame, and ``coupled``
+        False where the pair pulls apart past the floor (a gap opening: the pair's face is a
+        free surface) or is no pair."""
+        s = jnp.where(r >= 0.0, 1.0, -1.0)
+        if opts.reconstruct != "off":
+            v_i, v_j = midpoint_states(I["v"], J["v"], I["sv"], J["sv"], r)
+            p_i, p_j = midpoint_states(I["p"], J["p"], I["sp"], J["sp"], r)
+        else:
+            v_i, v_j, p_i, p_j = I["v"], J["v"], I["p"], J["p"]
+        # left = j, right = i along s (r = x_i − x_j)
+        u_l, u_r = s * v_j, s * v_i
+        w_l, w_r = impedances(J["rho"], u_l, J["c"], I["rho"], u_r, I["c"], params.alpha,
+                              params.beta)
+        floor = jnp.maximum(I["p_floor"], J["p_floor"])
+        p_raw, u_star = riemann_two_shock(p_j, u_l, w_l, p_i, u_r, w_r, -jnp.inf, M)
+        p_star = jnp.where(M, jnp.maximum(p_raw, floor), 0.0)
+        v_star = jnp.where(M, s * u_star, 0.0)
+        return p_star, v_star, M & (p_raw >= floor)
+
+    def face_terms(self, I: Side, J: Side, g: PairGeometry, params: Params, opts: Options):
+        """(coupled, v*) of the face between cloud i and its neighbour j along x: 1 and the
+        Riemann velocity where the two clouds are a coupled pair, else (0, 0) — a free
+        surface (:func:`volume_rate`). Both clouds of a face evaluate it with the same value
+        (the pair's Riemann problem is mirror-symmetric to the bit)."""
+        _, v_star, coupled = self.pair_riemann(I, J, g.mask, g.r, params, opts)
+        return jnp.where(coupled, 1.0, 0.0), jnp.where(coupled, v_star, 0.0)
+
+    def volume_rate(self, lo, hi, f: dict):
+        """dV_i/dt = v*_{i+½} − v*_{i−½} (:func:`volume_rate`)."""
+        return volume_rate(hi[0] > 0.5, hi[1], lo[0] > 0.5, lo[1], f["v"])
 
     def rate_terms(self, I: Side, J: Side, pv: dict, params: Params, opts: Options):
         M, g = pv["M"], pv["g"]
@@ -190,36 +225,14 @@ class GodunovPECM(Scheme):
             w_ji, dw_ji = jnp.where(M, w, 0.0), jnp.where(M, dw, 0.0)
         geo_ji = PairGeometry(mask=M, r=-r, w=w_ji, dw=dw_ji)
         grad_ji = corrected_gradient(J["a0_b"], J["a1_b"], geo_ji, opts.n_c)
-        b_j = pv["b_j"]
-        G = antisymmetric_gradient(I["b"], b_j, pv["grad_b"], grad_ji)
-        # the pair's axis: left = the cloud at smaller x; velocities along it
-        s = jnp.where(r >= 0.0, 1.0, -1.0)
-        if opts.reconstruct != "off":
-            v_i, v_j = midpoint_states(I["v"], J["v"], I["sv"], J["sv"], r)
-            p_i, p_j = midpoint_states(I["p"], J["p"], I["sp"], J["sp"], r)
-        else:
-            v_i, v_j, p_i, p_j = I["v"], J["v"], I["p"], J["p"]
-        # left = j, right = i along s (r = x_i − x_j, s = sign r)
-        u_l, u_r = s * v_j, s * v_i
-        w_l, w_r = impedances(J["rho"], u_l, J["c"], I["rho"], u_r, I["c"], params.alpha,
-                              params.beta)
-        floor = jnp.maximum(I["p_floor"], J["p_floor"])
-        p_raw, u_star = riemann_two_shock(p_j, u_l, w_l, p_i, u_r, w_r, -jnp.inf, M)
-        p_star = jnp.where(M, jnp.maximum(p_raw, floor), 0.0)
-        v_star = jnp.where(M, s * u_star, 0.0)
-        # the continuity equation's pair velocity: u* across the material interface (the
-        # interface moves with it, and so do the clouds beside it), the pressure-driven
-        # continuity_velocity between clouds of one material (their positions follow v); a
-        # pair pulling apart past the no-tension floor (a gap opening) does not couple at all
-        u_c = jnp.where(I["mat"] == J["mat"],
-                        continuity_velocity(p_j, u_l, w_l, p_i, u_r, w_r, params.delta, M), u_star)
-        v_c = jnp.where(M & (p_raw >= floor), s * u_c, jnp.where(M, I["v"], 0.0))
-        return godunov_rate_terms(b_j, jnp.where(M, I["v"], 0.0), v_c, v_star, p_star, G,
-                                  pv["grad_b"])
+        G = antisymmetric_gradient(I["b"], pv["b_j"], pv["grad_b"], grad_ji)
+        p_star, v_star, _ = self.pair_riemann(I, J, M, r, params, opts)
+        return godunov_rate_terms(p_star, v_star, G)
 
     def finish(self, sums, f: dict):
-        drho, dv, dE = sums
+        dv, dE = sums
         m = f["m"]
         pos = m > 0.0                                   # padding clouds have no mass
         inv_m = jnp.where(pos, 1.0 / jnp.where(pos, m, 1.0), 0.0)
-        return f["rho"] * drho, dv * inv_m, dE * inv_m
+        # dρ/dt = −(ρ/V) dV/dt = −ρ² dV/dt / m (the integrator updates V itself)
+        return -f["rho"] * f["rho"] * f["dV"] * inv_m, dv * inv_m, dE * inv_m

@@ -127,11 +127,28 @@ def _apply(c0: Clouds, r, dt) -> Clouds:
 
     For a scheme that evolves the total energy (``r.E`` given), E = e + v²/2 is updated,
     E = E0 + dt Ė, and e = E − v²/2 with the updated v: then Σ m E changes by dt Σ m Ė (zero
-    for a conservative scheme) up to round-off, at both stages."""
+    for a conservative scheme) up to round-off, at both stages.
+
+    For a scheme that evolves the volumes (``r.V`` given), V = m/ρ is updated, V = V0 + dt V̇,
+    then ρ = m/V and h = h0 V/V0 (in 1D h ∝ V, the exact solution of dh/dt = −(h/ρ) dρ/dt):
+    Σ V changes by dt Σ V̇ exactly. (A linear update of ρ itself would not keep Σ V: over a
+    shock it leaves a density error that depends on Δt, not on ΔX, e.g. Noh's plateau 1.3 %
+    light at τ = 0.25; docs/accurate_scheme.md.)"""
     mov = c0.active & ~c0.ghost
     upd = lambda a, da: a + jnp.where(mov, dt * da, 0.0)
     x = c0.x + jnp.where(c0.active, dt * r.x, 0.0)
     v = upd(c0.v, r.v)
+    if r.V is None:
+        rho, h = upd(c0.rho, r.rho), upd(c0.h, r.h)
+    else:
+        pos = mov & (c0.rho > 0.0)
+        vol0 = c0.m / jnp.where(pos, c0.rho, 1.0)
+        vol = vol0 + dt * r.V
+        ok = pos & (vol > 0.0)
+        # a volume that would not stay positive gives ρ ≤ 0: the step is refused (RHO_NONPOS)
+        rho = jnp.where(ok, c0.m / jnp.where(ok, vol, 1.0),
+                        jnp.where(pos, -jnp.abs(c0.rho), c0.rho))
+        h = jnp.where(ok, c0.h * vol / vol0, c0.h)
     if r.E is None:
         e = upd(c0.e, r.e)
     else:
@@ -144,8 +161,7 @@ def _apply(c0: Clouds, r, dt) -> Clouds:
         tiny = 64.0 * jnp.finfo(e_new.dtype).eps * (jnp.abs(c0.e) + 0.5 * (c0.v * c0.v + v * v))
         e_new = jnp.where((e_new < 0.0) & (e_new > -tiny) & (c0.e >= 0.0), 0.0, e_new)
         e = jnp.where(mov, e_new, c0.e)
-    return eqx.tree_at(lambda c: (c.x, c.v, c.rho, c.e, c.h), c0,
-                       (x, v, upd(c0.rho, r.rho), e, upd(c0.h, r.h)))
+    return eqx.tree_at(lambda c: (c.x, c.v, c.rho, c.e, c.h), c0, (x, v, rho, e, h))
 
 
 def _first_bad(bad, values):

@@ -218,9 +218,16 @@ def pair_list(pairs: Pairs):
 
 
 def capacity_for(h_over_dx: float, support: float = 2.0, margin: int = 0) -> int:
-    """Window half-width for a lattice with h/ΔX = ``h_over_dx``: the lattice neighbours inside
-    the support on one side (plus ``margin``). Pairs beyond it go to the extra list."""
-    return max(1, int(math.ceil(support * h_over_dx - 1e-9)) + margin)
+    """Window half-width for a lattice with h/ΔX = ``h_over_dx``: the lattice neighbours
+    strictly inside the support radius s = ``support`` · h/ΔX on one side, and where s falls on
+    a lattice point (the paper's 2 × 1.5 ΔX = 3 ΔX) the neighbour at that edge as well, which
+    enters at the slightest compression; plus ``margin``. Pairs beyond it go to the extra
+    list. E.g. s = 3 → 3 (h0 = 1.5 ΔX), s = 2.4 → 2 (h0 = 1.2 ΔX)."""
+    s = support * h_over_dx
+    n = int(math.ceil(s - 1e-9))
+    if abs(s - round(s)) > 1e-9:         # the support ends between lattice points
+        n = int(math.floor(s))
+    return max(1, n + margin)
 
 
 def _pair_radius(h_i, h_j, support, kernel_h):

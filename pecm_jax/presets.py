@@ -96,7 +96,8 @@ class AccuratePreset(Preset):
     name = "accurate"
     numerics = {"n_c": 1, "h0_over_dx": 1.2}
     summary = ("conservative Godunov-type PECM: pairwise Riemann problem, antisymmetric "
-               "pair forces, total energy (docs/accurate_scheme.md)")
+               "pair forces, total energy, volumes through Riemann faces "
+               "(docs/accurate_scheme.md)")
 
     @property
     def options(self) -> dict:
@@ -105,7 +106,7 @@ class AccuratePreset(Preset):
 
     @property
     def params(self) -> dict:
-        return {"alpha": 1.0, "beta": 2.0, "delta": 0.4, "tau": 0.25}
+        return {"alpha": 1.0, "beta": 2.0, "tau": 0.25}
 
 
 PRESETS: dict[str, Preset] = {p.name: p for p in (PaperPreset(), AccuratePreset())}

@@ -332,7 +332,9 @@ def pecm_rate_terms(b_j, p_i, p_j, v_ij, phi, pi1, pi2, h_flux, grad_r, grad_p):
 class Rates(eqx.Module):
     """Time derivatives of every cloud. ``E``: for a scheme that evolves the total specific
     energy E = e + v²/2 (conservative in time as well, :mod:`pecm_jax.integrate`), dE/dt, with
-    ``e`` then dE/dt − v dv/dt; ``None`` for schemes that evolve e."""
+    ``e`` then dE/dt − v dv/dt; ``None`` for schemes that evolve e. ``V``: for a scheme that
+    evolves each cloud's volume V = m/ρ (conservatively in time as well), dV/dt, with ``rho``
+    then −(ρ/V) dV/dt; ``None`` for schemes that evolve ρ."""
 
     x: Array
     v: Array
@@ -340,6 +342,7 @@ class Rates(eqx.Module):
     e: Array
     h: Array
     E: Array | None = None
+    V: Array | None = None
 
 
 def eos(clouds: Clouds, mats: MaterialTable):

@@ -135,11 +135,39 @@ def _l1_vol(scene, dx=None, preset="accurate"):
 
 
 def test_sod720_beats_pysph_magma2():
-    """PySPH's Sod tube at 720 clouds: L1_vol(ρ) = Σ b_i |ρ_i − ρ_exact| below PySPH magma2's
-    2.11e-3 (measured 1.78e-3; the issue's target, 1.6e-3, is not reached, and the paper
-    scheme gives 1.76e-2: docs/accurate_scheme.md)."""
+    """PySPH's Sod tube at 720 clouds: L1_vol(ρ) = Σ b_i |ρ_i − ρ_exact| at or below the issue's
+    1.6e-3, below PySPH magma2's 2.11e-3 (measured 1.00e-3; the paper scheme gives 1.76e-2:
+    docs/accurate_scheme.md)."""
     r, l1v, _ = _l1_vol("sod", 1 / 720)
-    assert r.ok and l1v < 2.0e-3
+    assert r.ok and l1v <= 1.6e-3
+
+
+def _plateau(r, scene, lo, hi, symmetric=False):
+    """Mean relative deviation of ρ and p from the exact solution over lo < x < hi (over
+    lo < |x| < hi if ``symmetric``)."""
+    f = r.fields()
+    real = f["active"] & ~f["ghost"]
+    x = f["x"][real]
+    ex = scene.exact().sample(x, r.t)
+    y = np.abs(x) if symmetric else x
+    m = (y > lo) & (y < hi)
+    return {q: float(np.mean(f[q][real][m] / np.asarray(ex[q])[m]) - 1.0) for q in ("rho", "p")}
+
+
+def test_the_state_behind_a_shock_satisfies_rankine_hugoniot():
+    """The volumes evolve through the faces' Riemann velocities and are updated as volumes, so
+    the state behind a shock is the Rankine–Hugoniot state, with no offset that would survive
+    refinement: Sod's post-shock plateau at ΔX = 1/720 within 0.05 % in ρ and p (a continuity
+    equation in gradient form left +0.33 %, the order then 0.90), Noh's plateau density 4 within
+    1e-4 at τ = 0.25 (updating ρ instead of V = m/ρ left it 1.3 % light)."""
+    sod = pj.load_scene("sod")
+    dev = _plateau(pj.run(pj.build(sod, "pecm", dx=1 / 720, preset="accurate"), progress=False),
+                   sod, 0.16, 0.24)
+    assert abs(dev["rho"]) <= 5e-4 and abs(dev["p"]) <= 5e-4, dev
+    noh = pj.load_scene("noh")
+    dev = _plateau(pj.run(pj.build(noh, "pecm", preset="accurate"), progress=False),
+                   noh, 0.05, 0.15, symmetric=True)
+    assert abs(dev["rho"]) <= 1e-4, dev
 
 
 def test_blastwave_beats_pysph_gsph():
@@ -149,8 +177,8 @@ def test_blastwave_beats_pysph_gsph():
 
 
 def test_noh_within_two_percent():
-    """Noh at its 5 mm spacing: normalised L1 of ρ and e ≤ 2 % (measured 1.4 % and 1.3 %; the
-    paper scheme: 11.9 % and 17.3 %)."""
+    """Noh at its 5 mm spacing: normalised L1 of ρ and e ≤ 2 % (measured 0.91 % and 1.21 %;
+    the paper scheme: 11.9 % and 17.3 %)."""
     r, _, err = _l1_vol("noh")
     assert r.ok and float(err["rho"]["all"]["L1_norm"]) <= 0.02
     assert float(err["e"]["all"]["L1_norm"]) <= 0.02
@@ -166,6 +194,9 @@ def test_sod_converges():
 
 
 def test_gradient_through_a_run_matches_finite_differences():
+    """d/dα and d/dβ of a run's weighted energy against central differences, at the preset's
+    values and at β = 0 (the edge of its range); δ takes no part in the preset (its gradient
+    is exactly 0)."""
     sc = pj.load_scene("sod")
     s = pj.build(sc, "pecm", dx=5e-2, t_end=0.05, preset="accurate")
     from pecm_jax.integrate import simulate
@@ -176,16 +207,15 @@ def test_gradient_through_a_run_matches_finite_differences():
         return jnp.sum(jnp.where(c.active & ~c.ghost, c.m * c.e * c.rho, 0.0))
 
     f = jax.jit(jax.value_and_grad(loss, argnums=(0, 1, 2)))
-    # the preset's values, then β = 0 and δ = 0: the edges of their ranges
-    for a0, b0, d0 in ((1.0, 2.0, 0.4), (1.0, 0.0, 0.0)):
-        a0, b0, d0 = jnp.asarray(a0), jnp.asarray(b0), jnp.asarray(d0)
+    for a0, b0 in ((1.0, 2.0), (1.0, 0.0)):
+        a0, b0, d0 = jnp.asarray(a0), jnp.asarray(b0), jnp.asarray(0.4)
         _, (ga, gb, gd) = f(a0, b0, d0)
-        assert all(np.isfinite(float(g)) for g in (ga, gb, gd))
+        assert all(np.isfinite(float(g)) for g in (ga, gb))
+        assert float(gd) == 0.0
         h = 1e-5
         fd_a = (f(a0 + h, b0, d0)[0] - f(a0 - h, b0, d0)[0]) / (2 * h)
-        fd_d = (f(a0, b0, d0 + h)[0] - f(a0, b0, d0 - h)[0]) / (2 * h)
         assert float(ga) == pytest.approx(float(fd_a), rel=1e-5, abs=1e-10)
-        assert float(gd) == pytest.approx(float(fd_d), rel=1e-5, abs=1e-10)
+        assert abs(float(ga)) > 0.0
         if float(b0) > 0:
             fd_b = (f(a0, b0 + h, d0)[0] - f(a0, b0 - h, d0)[0]) / (2 * h)
             assert float(gb) == pytest.approx(float(fd_b), rel=1e-5, abs=1e-10)
