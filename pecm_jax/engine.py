@@ -239,6 +239,9 @@ class Scheme(abc.ABC):
     #: the pair values of :func:`factor_inputs` (the paper's modularizing factors) are handed to
     #: :meth:`rate_terms`
     uses_factor_inputs: bool = True
+    #: False: the scheme's rate terms vanish on the self pair (i, i) (the engine then leaves it
+    #: out of the rate pass; with n_c = 1 the self pair's corrected gradient is not zero)
+    self_pair: bool = True
     #: True: the scheme evolves each cloud's volume through the faces it shares with its nearest
     #: neighbour on either side (:meth:`face_terms` of each cloud and the previous and the next
     #: along x, then :meth:`volume_rate`); the engine hands dV/dt to :meth:`finish` as
@@ -348,6 +351,7 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
     offs = list(pairs.offsets)
     # With n_c = 0 the self pair's gradient C_i ∇W(0) vanishes: it enters only the moments.
     offs_pairs = [o for o in offs if o != 0] if n_c == 0 else offs
+    offs_rates = offs_pairs if scheme.self_pair else [o for o in offs_pairs if o != 0]
     renorm = opts.gradient == "renormalised"
     geo = lambda I, J, M: pair_geometry(I, J, M, kernel, opts.kernel_h)
     own_slopes = opts.reconstruct != "off" and scheme.own_slopes
@@ -437,7 +441,7 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
         face = lambda I, J, M, prm: scheme.face_terms(I, J, geo(I, J, M), prm, opts)
         f["dV"] = scheme.volume_rate(fr.window(face, [-1], aux=params),
                                      fr.window(face, [1], aux=params), f)
-    sums = fr.pass_(pass_rates, offs_pairs, aux=params)
+    sums = fr.pass_(pass_rates, offs_rates, aux=params)
     drho, dv, de = scheme.finish(sums, f)
     dh = -(h / rho) * drho
     if scheme.energy == "total":

@@ -44,7 +44,7 @@ from .kernels import get_kernel
 from .scheme import Options, Params, PairGeometry, corrected_gradient
 
 __all__ = ["GodunovPECM", "midpoint_states", "riemann_two_shock", "antisymmetric_gradient",
-           "godunov_rate_terms", "volume_rate"]
+           "godunov_rate_terms", "volume_rate", "face_velocity"]
 
 
 def one_sided_slope_terms(qs_i, qs_j, w, d, M):
@@ -112,6 +112,20 @@ def riemann_two_shock(p_l, u_l, w_l, p_r, u_r, w_r, p_floor, mask):
     return jnp.maximum(p_star, p_floor), u_star
 
 
+def face_velocity(v_star, v_i, v_j, c_min):
+    """The velocity of the face between two neighbouring clouds: the Riemann velocity v*,
+    kept within c_min (the smaller of the two sound speeds) of the range of the clouds' own
+    velocities. The linearised solver's pressure-driven part (p_l − p_r)/(W_l + W_r) is
+    unbounded where one side has almost no impedance (a cold, light gas struck by a dense one:
+    v* ran 700 m/s ahead of both clouds and compressed the light cloud 400-fold while it moved
+    away); an exact Riemann solution's contact never leaves the clouds' velocity range by more
+    than the slower sound speed there. Symmetric in the pair, so the volumes stay conservative;
+    v* itself wherever it is in range (every shock tube and paper model here)."""
+    lo = jnp.minimum(v_i, v_j) - c_min
+    hi = jnp.maximum(v_i, v_j) + c_min
+    return jnp.clip(v_star, lo, hi)
+
+
 def volume_rate(has_hi, v_hi, has_lo, v_lo, v):
     """dV_i/dt of a cloud from the velocities of its two faces (its nearest neighbours along x):
     the Lagrangian volume equation dV_i/dt = v*_{i+½} − v*_{i−½}, with v* the Riemann velocity
@@ -155,6 +169,7 @@ class GodunovPECM(Scheme):
     own_slopes = True
     uses_factor_inputs = False
     faces = True
+    self_pair = False          # G_ii = b_i b_i (∇_iW_ii − ∇_iW_ii) = 0: no force on itself
 
     def slope_terms(self, I: Side, J: Side, g: PairGeometry):
         """One-sided slopes of v and p (:func:`one_sided_slope_terms`) from the nearest
@@ -207,7 +222,8 @@ class GodunovPECM(Scheme):
         surface (:func:`volume_rate`). Both clouds of a face evaluate it with the same value
         (the pair's Riemann problem is mirror-symmetric to the bit)."""
         _, v_star, coupled = self.pair_riemann(I, J, g.mask, g.r, params, opts)
-        return jnp.where(coupled, 1.0, 0.0), jnp.where(coupled, v_star, 0.0)
+        v_face = face_velocity(v_star, I["v"], J["v"], jnp.minimum(I["c"], J["c"]))
+        return jnp.where(coupled, 1.0, 0.0), jnp.where(coupled, v_face, 0.0)
 
     def volume_rate(self, lo, hi, f: dict):
         """dV_i/dt = v*_{i+½} − v*_{i−½} (:func:`volume_rate`)."""

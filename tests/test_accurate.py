@@ -14,7 +14,8 @@ import pytest
 
 import pecm_jax as pj
 from pecm_jax.cli import main
-from pecm_jax.gpecm import impedances, mc_slope, midpoint_states, riemann_two_shock
+from pecm_jax.gpecm import (face_velocity, impedances, mc_slope, midpoint_states,
+                             riemann_two_shock, volume_rate)
 from pecm_jax.metrics import errors_against
 from pecm_jax.presets import PRESETS, get_preset
 
@@ -59,6 +60,28 @@ def test_riemann_solver_floors_tension_and_survives_vacuum():
     # a pair at rest in vacuum (zero impedance): the mean, not a NaN
     p, u = _rs((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
     assert p == 0.0 and u == 0.0
+
+
+def test_face_volumes_are_conservative_and_mirror_at_free_surfaces():
+    """dV_i/dt = v_{i+½} − v_{i−½}: over a chain of clouds the volume changes only by its two
+    end faces, which move as mirrors of their clouds' inner faces (v_end = 2 v − v_inner); a
+    face's velocity is v* where v* is within the smaller sound speed of the clouds' velocity
+    range, else clipped to it."""
+    rng = np.random.default_rng(1)
+    v = jnp.asarray(rng.normal(size=7))
+    faces = jnp.asarray(rng.normal(size=6))           # between clouds k and k + 1
+    has_hi = jnp.arange(7) < 6
+    has_lo = jnp.arange(7) > 0
+    v_hi = jnp.where(has_hi, jnp.concatenate([faces, jnp.zeros(1)]), 0.0)
+    v_lo = jnp.where(has_lo, jnp.concatenate([jnp.zeros(1), faces]), 0.0)
+    dV = volume_rate(has_hi, v_hi, has_lo, v_lo, v)
+    ends = (2 * v[-1] - faces[-1]) - (2 * v[0] - faces[0])
+    assert float(jnp.sum(dV)) == pytest.approx(float(ends), abs=1e-14)
+    assert float(dV[3]) == float(faces[3] - faces[2])
+    # an isolated cloud keeps its volume
+    assert float(volume_rate(jnp.asarray(False), 0.0, jnp.asarray(False), 0.0, 3.0)) == 0.0
+    assert float(face_velocity(0.93, 0.0, 0.0, 1.06)) == 0.93          # Sod at t = 0: v* itself
+    assert float(face_velocity(1600.0, 910.0, 1160.0, 0.0)) == 1160.0   # cold light side
 
 
 def test_midpoint_states_are_exact_on_linear_data_and_first_order_at_a_jump():
