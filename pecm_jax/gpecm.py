@@ -44,7 +44,7 @@ from .kernels import get_kernel
 from .scheme import Options, Params, PairGeometry, corrected_gradient
 
 __all__ = ["GodunovPECM", "midpoint_states", "riemann_two_shock", "antisymmetric_gradient",
-           "godunov_rate_terms", "volume_rate", "face_velocity"]
+           "godunov_rate_terms", "volume_rate", "face_velocity", "volume_consistency"]
 
 
 def one_sided_slope_terms(qs_i, qs_j, w, d, M):
@@ -112,18 +112,38 @@ def riemann_two_shock(p_l, u_l, w_l, p_r, u_r, w_r, p_floor, mask):
     return jnp.maximum(p_star, p_floor), u_star
 
 
-def face_velocity(v_star, v_i, v_j, c_min):
+def face_velocity(v_star, v_i, v_j, c_min, consistency=1.0):
     """The velocity of the face between two neighbouring clouds: the Riemann velocity v*,
-    kept within c_min (the smaller of the two sound speeds) of the range of the clouds' own
-    velocities. The linearised solver's pressure-driven part (p_l − p_r)/(W_l + W_r) is
-    unbounded where one side has almost no impedance (a cold, light gas struck by a dense one:
-    v* ran 700 m/s ahead of both clouds and compressed the light cloud 400-fold while it moved
-    away); an exact Riemann solution's contact never leaves the clouds' velocity range by more
-    than the slower sound speed there. Symmetric in the pair, so the volumes stay conservative;
-    v* itself wherever it is in range (every shock tube and paper model here)."""
-    lo = jnp.minimum(v_i, v_j) - c_min
-    hi = jnp.maximum(v_i, v_j) + c_min
+    kept within k c_min of the range of the clouds' own velocities, c_min the smaller of their
+    sound speeds and k = ``consistency`` (:func:`volume_consistency` of the two clouds, the
+    smaller, to the fourth power; 1 where each cloud's volume matches its spacing).
+
+    The linearised solver's pressure-driven part (p_l − p_r)/(W_l + W_r) is unbounded where
+    one side has almost no impedance (a cold, light gas struck by a dense one): v* ran 700 m/s
+    ahead of both clouds and compressed the light cloud 400-fold while it moved away. And the
+    pair force on a cloud scales with its volume, so a cloud whose volume has fallen behind its
+    spacing is pushed ever more weakly and compressed ever further: k closes the bound on such
+    a cloud's faces until its volume and spacing agree again. Symmetric in the pair, so the
+    volumes stay conservative; v* itself wherever it is in range (every shock tube and paper
+    model here, to the printed digits)."""
+    width = c_min * consistency
+    lo = jnp.minimum(v_i, v_j) - width
+    hi = jnp.maximum(v_i, v_j) + width
     return jnp.clip(v_star, lo, hi)
+
+
+def volume_consistency(x, vol, present):
+    """min(1, V_i / L_i) of every cloud of a sorted frame: its volume against its spacing,
+    L_i the mean distance to the neighbours present on either side (``present``: the clouds
+    that are real or ghost, not padding); 1 for a cloud with no neighbour."""
+    nxt = jnp.concatenate([present[1:], jnp.zeros(1, bool)]) & present
+    prv = jnp.concatenate([jnp.zeros(1, bool), present[:-1]]) & present
+    d_hi = jnp.where(nxt, jnp.concatenate([x[1:], x[-1:]]) - x, 0.0)
+    d_lo = jnp.where(prv, x - jnp.concatenate([x[:1], x[:-1]]), 0.0)
+    n = nxt.astype(x.dtype) + prv.astype(x.dtype)
+    spacing = (d_hi + d_lo) / jnp.where(n > 0.0, n, 1.0)
+    ok = (n > 0.0) & (spacing > 0.0)
+    return jnp.where(ok, jnp.minimum(1.0, vol / jnp.where(ok, spacing, 1.0)), 1.0)
 
 
 def volume_rate(has_hi, v_hi, has_lo, v_lo, v):
@@ -189,10 +209,12 @@ class GodunovPECM(Scheme):
         """The pressure floor of each cloud's material: 0 for a no-tension material, else the
         pressure its EOS reaches at vanishing density with the cloud's e (0 for an ideal gas,
         −γp∞ for a stiffened gas, −c0²ρ0 for the paper's family): the Riemann problem's P*
-        never goes below what the material can hold."""
+        never goes below what the material can hold; and how far each cloud's volume has
+        fallen behind its spacing (:func:`volume_consistency`), which bounds its faces."""
         nt = mats.no_tension[f["material"]]
         p_vac = mats.pressure(1e-9 * f["rho"], f["e"], f["material"])
-        return {"p_floor": jnp.where(nt, 0.0, jnp.minimum(p_vac, 0.0)).astype(f["p"].dtype)}
+        return {"p_floor": jnp.where(nt, 0.0, jnp.minimum(p_vac, 0.0)).astype(f["p"].dtype),
+                "vol_ok": volume_consistency(f["x"], f["b"], f["m"] > 0.0)}
 
     def pair_riemann(self, I: Side, J: Side, M, r, params: Params, opts: Options):
         """The Riemann problem of the pair (i, j) along its axis s = sign(x_i − x_j), between
@@ -222,7 +244,8 @@ class GodunovPECM(Scheme):
         surface (:func:`volume_rate`). Both clouds of a face evaluate it with the same value
         (the pair's Riemann problem is mirror-symmetric to the bit)."""
         _, v_star, coupled = self.pair_riemann(I, J, g.mask, g.r, params, opts)
-        v_face = face_velocity(v_star, I["v"], J["v"], jnp.minimum(I["c"], J["c"]))
+        k = jnp.minimum(I["vol_ok"], J["vol_ok"]) ** 4
+        v_face = face_velocity(v_star, I["v"], J["v"], jnp.minimum(I["c"], J["c"]), k)
         return jnp.where(coupled, 1.0, 0.0), jnp.where(coupled, v_face, 0.0)
 
     def volume_rate(self, lo, hi, f: dict):

@@ -15,7 +15,7 @@ import pytest
 import pecm_jax as pj
 from pecm_jax.cli import main
 from pecm_jax.gpecm import (face_velocity, impedances, mc_slope, midpoint_states,
-                             riemann_two_shock, volume_rate)
+                             riemann_two_shock, volume_consistency, volume_rate)
 from pecm_jax.metrics import errors_against
 from pecm_jax.presets import PRESETS, get_preset
 
@@ -82,6 +82,11 @@ def test_face_volumes_are_conservative_and_mirror_at_free_surfaces():
     assert float(volume_rate(jnp.asarray(False), 0.0, jnp.asarray(False), 0.0, 3.0)) == 0.0
     assert float(face_velocity(0.93, 0.0, 0.0, 1.06)) == 0.93          # Sod at t = 0: v* itself
     assert float(face_velocity(1600.0, 910.0, 1160.0, 0.0)) == 1160.0   # cold light side
+    # a cloud whose volume has fallen to half its spacing closes its faces' bound 16-fold
+    k = float(volume_consistency(jnp.asarray([0.0, 1.0, 2.0]), jnp.asarray([1.0, 0.5, 1.0]),
+                                 jnp.ones(3, bool))[1])
+    assert k == 0.5
+    assert float(face_velocity(3.0, 0.0, 1.0, 2.0, k ** 4)) == pytest.approx(1.125)
 
 
 def test_midpoint_states_are_exact_on_linear_data_and_first_order_at_a_jump():
