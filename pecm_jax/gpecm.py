@@ -124,8 +124,7 @@ def face_velocity(v_star, v_i, v_j, c_min, consistency=1.0):
     pair force on a cloud scales with its volume, so a cloud whose volume has fallen behind its
     spacing is pushed ever more weakly and compressed ever further: k closes the bound on such
     a cloud's faces until its volume and spacing agree again. Symmetric in the pair, so the
-    volumes stay conservative; v* itself wherever it is in range (every shock tube and paper
-    model here, to the printed digits)."""
+    volumes stay conservative; v* itself wherever it is in range."""
     width = c_min * consistency
     lo = jnp.minimum(v_i, v_j) - width
     hi = jnp.maximum(v_i, v_j) + width
