@@ -66,3 +66,23 @@ def test_engine_reproduces_golden_outputs(case):
         assert int(got["code"]) == code, res.status
         assert int(got["steps"]) == steps
     assert _max_rel(got, key) <= TOL.get(key, 1e-12)
+
+
+GOLDEN_ACC = np.load(HERE / "golden_accurate.npz")
+ACC_CASES = list(make_golden.accurate_cases())
+
+
+@pytest.mark.parametrize("case", ACC_CASES, ids=[c[0] for c in ACC_CASES])
+def test_accurate_preset_reproduces_its_golden_outputs(case):
+    """The accurate preset's end states, saved before the engine evaluated antisymmetric and
+    symmetric pair terms over half the window (``tests/golden/make_golden.py --accurate``):
+    the same step count and status, and every field to 1e-12 relative."""
+    key, name, dx = case
+    got, res = make_golden.run_accurate(name, dx)
+    assert int(got["code"]) == int(GOLDEN_ACC[f"{key}:code"]), res.status
+    assert int(got["steps"]) == int(GOLDEN_ACC[f"{key}:steps"])
+    worst = 0.0
+    for k in ("x", "v", "rho", "e", "h"):
+        want = GOLDEN_ACC[f"{key}:{k}"]
+        worst = max(worst, float(np.max(np.abs(got[k] - want)) / np.max(np.abs(want))))
+    assert worst <= 1e-12, f"{key}: {worst:.2e}"

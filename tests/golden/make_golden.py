@@ -1,6 +1,7 @@
 """Write the golden outputs the engine is tested against (``tests/test_golden.py``).
 
     python tests/golden/make_golden.py [--out tests/golden/golden.npz]
+    python tests/golden/make_golden.py --accurate     # tests/golden/golden_accurate.npz
 
 Every shipped scene x method at dX = 1 mm, plus Sod720 (dX = 1/720) and the option sets the
 docs quote (kernel_h = 'h_ij' + same_material, and + reconstruct), each run to its t_end (or to
@@ -40,6 +41,29 @@ def cases():
     yield "model1/rkpm/1mm/n_c1", "model1", "rkpm", 1e-3, {"n_c": 1}
 
 
+# the accurate preset (docs/accurate_scheme.md), saved on 2026-12-18 (commit af047dc) before the
+# engine's half-window passes: each shipped scene at its own floor convention
+ACCURATE_SCENES = ("model1", "model2", "model3", "model4", "model5", "noh", "sod", "blastwave",
+                   "al_steel_impact", "copper_impact", "jwl_copper")
+
+
+def accurate_cases():
+    for name in ACCURATE_SCENES:
+        own = name in ("sod", "blastwave")          # at the scene's own ΔX
+        yield f"{name}/accurate/{'scene' if own else '1mm'}", name, None if own else 1e-3
+    yield "sod/accurate/720", "sod", 1.0 / 720
+
+
+def run_accurate(name, dx):
+    """One accurate-preset run to t_end (``dx`` None: the scene's own ΔX)."""
+    setup = pj.build(pj.load_scene(name), "pecm", dx=dx, preset="accurate")
+    res = pj.run(setup, on_error="return", progress=False)
+    c = res.clouds
+    return dict(x=np.asarray(c.x), v=np.asarray(c.v), rho=np.asarray(c.rho), e=np.asarray(c.e),
+                h=np.asarray(c.h), steps=np.asarray(res.steps), code=np.asarray(res.status["code"]),
+                t=np.asarray(res.t)), res
+
+
 def old_floor(scene):
     """``scene`` with the pressure-floor convention the golden outputs were made with: no
     material floored (the scene files then had no ``no_tension`` key; since then the paper's
@@ -67,8 +91,23 @@ def run_case(name, method, dx, opts):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default=str(Path(__file__).with_name("golden.npz")))
+    ap.add_argument("--accurate", action="store_true",
+                    help="the accurate preset's cases (golden_accurate.npz)")
     args = ap.parse_args()
     data, meta = {}, {}
+    if args.accurate:
+        out = Path(args.out).with_name("golden_accurate.npz")
+        for key, name, dx in accurate_cases():
+            t0 = time.perf_counter()
+            arrays, res = run_accurate(name, dx)
+            data.update({f"{key}:{k}": a for k, a in arrays.items()})
+            meta[key] = dict(scene=name, dx=dx, steps=res.steps, status=res.status["name"],
+                             n=int(arrays["x"].size))
+            print(f"{key:28s} N={arrays['x'].size:5d} steps={res.steps:5d} "
+                  f"{res.status['name']:>12s} {time.perf_counter() - t0:6.1f} s", flush=True)
+        np.savez_compressed(out, **data)
+        out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+        return
     for key, name, method, dx, opts in cases():
         t0 = time.perf_counter()
         arrays, res = run_case(name, method, dx, opts)
