@@ -16,6 +16,13 @@ per-pair arrays, summed onto cloud i. Over the window a side is a per-cloud arra
 shifted column (J), unrolled offset by offset (or, with ``loop='vmapped'``, one vmapped body);
 over the extra pairs both sides are gathers and the sum is a segment sum. The same term serves
 both, so no scheme code knows the layout.
+
+A scheme whose rate terms are antisymmetric under the exchange of a pair's clouds
+(:attr:`Scheme.rate_symmetry`, a pairwise-conservative force) has, with a symmetric neighbour
+relation (``kernel_h='h_ij'``), each window pair evaluated once, at its positive offset, and the
+negated terms handed to the partner (:meth:`Frame._mirrored`); its faces are evaluated once
+each the same way. The per-offset terms are computed into buffers of their own, two outputs
+packed in one complex buffer (:func:`buffered`).
 """
 
 from __future__ import annotations
@@ -26,14 +33,15 @@ import jax
 import jax.numpy as jnp
 
 from .kernels import get_kernel
-from .neighbours import Pairs, column, cotangent_barrier, padded
+from .neighbours import Pairs, column, cotangent_barrier, materialise, padded
 from .scheme import (Options, PairGeometry, Params, Rates, compression_gate,
                      correction_coefficients, divergence_term, eos, gradient_renormalisation,
                      heat_gate, limited_difference, moments, mu_ij, pecm_kernel_gradient,
                      renormalisation_moments, rkpm_kernel_gradient, zeta)
 from .state import Clouds, MaterialTable
 
-__all__ = ["Scheme", "Side", "Frame", "PairGeometry", "pair_geometry", "pair_sum", "rates",
+__all__ = ["Scheme", "Side", "Frame", "PairGeometry", "pair_geometry", "pair_sum", "shifted",
+           "rates",
            "UNROLL_MAX_K_HALF", "PAIR_LOOPS", "PAIR_ADJOINTS"]
 
 UNROLL_MAX_K_HALF = 8
@@ -82,6 +90,43 @@ def pair_sum(f, offsets, unrolled: bool):
     return jax.tree_util.tree_map(lambda a: jnp.sum(a, axis=0), stacked)
 
 
+def shifted(a, o: int):
+    """``a[s − o]`` of every slot s (0 where s < o), for a static offset o > 0: the values a
+    term computed at slot s − o, handed to the slot at the other end of that pair."""
+    return jnp.concatenate([jnp.zeros((o,) + a.shape[1:], a.dtype), a[:a.shape[0] - o]])
+
+
+def buffered(t):
+    """(buffers, unpack): the per-cloud arrays of the pytree ``t`` computed into buffers of
+    their own (:func:`~pecm_jax.neighbours.materialise`), consecutive real leaves of one shape
+    and dtype packed two to a complex buffer, and the function that unpacks a list of such
+    buffers (or of linear combinations of them) into ``t``'s structure. XLA:CPU computes each
+    output of a loop fusion in a fusion of its own, recomputing what they share (the pair's
+    Riemann problem and geometry); packed, two outputs come from one fusion."""
+    leaves, tdef = jax.tree_util.tree_flatten(t)
+    if not all(_inexact(a) and not jnp.iscomplexobj(a) for a in leaves):
+        raise TypeError("buffered: every leaf must be a real float array")
+    packed, k = [], 0
+    while k < len(leaves):
+        a = leaves[k]
+        b = leaves[k + 1] if k + 1 < len(leaves) else None
+        if b is not None and a.dtype == b.dtype and a.shape == b.shape:
+            packed.append(jax.lax.complex(a, b))
+            k += 2
+        else:
+            packed.append(a)
+            k += 1
+    bufs = list(materialise(tuple(packed), leaves[0]))
+
+    def unpack(zs):
+        out = []
+        for z in zs:
+            out += [jnp.real(z), jnp.imag(z)] if jnp.iscomplexobj(z) else [z]
+        return jax.tree_util.tree_unflatten(tdef, out)
+
+    return bufs, unpack
+
+
 def psum(columns):
     """Σ of per-offset columns in a fixed order (bit-reproducible)."""
     acc = columns[0]
@@ -127,19 +172,27 @@ class Frame:
         ``aux`` (a pytree of arrays the term reads), ``term(I, J, M, aux)``."""
         return self._dispatch(term, list(offsets), aux, extra=False)
 
-    def pass_(self, term, offsets, aux=None):
+    def pass_(self, term, offsets, aux=None, mirror: int = 0):
         """Σ_j of ``term(I, J, M)`` for every cloud i: over the window ``offsets``, then over
         the extra pairs (segment sum). With ``aux`` (a pytree of arrays the term reads, such
         as the scheme parameters), ``term(I, J, M, aux)``: with ``adjoint='pass'`` a term may
-        read traced arrays only through its fields and ``aux``."""
-        return self._dispatch(term, list(offsets), aux, extra=True)
+        read traced arrays only through its fields and ``aux``.
 
-    def _dispatch(self, term, offsets, aux, extra):
+        ``mirror`` = ±1: the term is (anti)symmetric, term(J, I) = mirror · term(I, J), and the
+        mask is symmetric (``kernel_h='h_ij'``); the window is then evaluated at its positive
+        offsets only (:meth:`_mirrored`), each pair once."""
+        return self._dispatch(term, list(offsets), aux, extra=True, mirror=mirror)
+
+    def _dispatch(self, term, offsets, aux, extra, mirror=0):
         if not offsets and not (extra and self.pairs.n_extra):
             raise ValueError("no pairs to sum: an empty window and no extra-pair list")
+        if mirror not in (-1, 0, 1):
+            raise ValueError(f"mirror must be -1, 0 or 1, got {mirror!r}")
+        if mirror and sorted(offsets) != sorted(-o for o in offsets):
+            raise ValueError(f"a mirrored pass needs a symmetric window, got {offsets}")
         if self.adjoint == "pass":
-            return adjoint_pass(self, term, offsets, aux, extra)
-        return self._sum(_bound(term, aux), offsets, extra)
+            return adjoint_pass(self, term, offsets, aux, extra, mirror)
+        return self._sum(_bound(term, aux), offsets, extra, mirror)
 
     def _offset(self, term, o):
         """The pair terms of window offset ``o`` (per cloud i)."""
@@ -154,9 +207,33 @@ class Frame:
         seg = lambda a: jax.ops.segment_sum(jnp.where(m, a, 0.0), i, num_segments=self.n)
         return jax.tree_util.tree_map(seg, out)
 
-    def _sum(self, term, offsets, extra):
-        total = (pair_sum(lambda o: self._offset(term, o), offsets, self.loop == "unrolled")
-                 if offsets else None)
+    def _mirrored(self, term, offsets, sign):
+        """Σ over the window ``offsets`` (symmetric) of an (anti)symmetric term with a symmetric
+        mask, each pair evaluated once: T_o = term(i, i + o) for the positive offsets o, and
+        the cloud at the other end of each pair takes sign · T_o shifted by o (cloud i gets
+        sign · T_o[i − o], 0 for i < o); the self pair, if in ``offsets``, once."""
+        pos = [o for o in offsets if o > 0]
+        # each T_o in a buffer of its own (:func:`buffered`), mirrored, and summed packed
+        one = lambda buf, o: [z + sign * shifted(z, o) for z in buf]
+        if self.loop == "unrolled":
+            bufs = [buffered(self._offset(term, o)) for o in pos]
+        else:
+            stacked = jax.vmap(lambda o: self._offset(term, o))(jnp.asarray(pos, jnp.int32))
+            bufs = [buffered(jax.tree_util.tree_map(lambda a, k=k: a[k], stacked))
+                    for k in range(len(pos))]
+        unpack = bufs[0][1]
+        cols = [one(buf, o) for (buf, _), o in zip(bufs, pos)]
+        total = unpack([psum([c[q] for c in cols]) for q in range(len(cols[0]))])
+        if 0 in offsets:
+            total = jax.tree_util.tree_map(jnp.add, total, self._offset(term, 0))
+        return total
+
+    def _sum(self, term, offsets, extra, mirror=0):
+        if offsets and mirror:
+            total = self._mirrored(term, offsets, mirror)
+        else:
+            total = (pair_sum(lambda o: self._offset(term, o), offsets, self.loop == "unrolled")
+                     if offsets else None)
         if not (extra and self.pairs.n_extra):
             return total
         more = self._extra(term)
@@ -173,7 +250,7 @@ def _inexact(a) -> bool:
     return jnp.issubdtype(jnp.result_type(a), jnp.inexact)
 
 
-def adjoint_pass(fr: Frame, term, offsets, aux, extra: bool):
+def adjoint_pass(fr: Frame, term, offsets, aux, extra: bool, mirror: int = 0):
     """One pair pass of ``fr`` (window ``offsets``, and the extra pairs if ``extra``) as a
     ``jax.custom_vjp``: the forward pass is the plain pass; the backward pass takes, offset by
     offset, JAX's VJP of that offset's pair terms (recomputed from the per-cloud fields, none
@@ -183,7 +260,9 @@ def adjoint_pass(fr: Frame, term, offsets, aux, extra: bool):
     of a ``custom_vjp``.
 
     With ``loop='unrolled'`` the offsets are traced one after the other, with ``'vmapped'`` the
-    backward pass loops over them (``lax.fori_loop``, one traced body)."""
+    backward pass loops over them (``lax.fori_loop``, one traced body). A mirrored pass
+    (``mirror``, :meth:`Frame._mirrored`) is mirrored forward; backward it takes every offset,
+    which is the same sum."""
     floats = {k: v for k, v in fr.fields.items() if _inexact(v)}
     others = {k: v for k, v in fr.fields.items() if not _inexact(v)}
     loop = fr.loop
@@ -192,7 +271,7 @@ def adjoint_pass(fr: Frame, term, offsets, aux, extra: bool):
         return Frame(pairs, {**ff, **oth}, loop)
 
     def plain(ff, ax, oth, pairs):
-        return frame(ff, oth, pairs)._sum(_bound(term, ax), offsets, extra)
+        return frame(ff, oth, pairs)._sum(_bound(term, ax), offsets, extra, mirror)
 
     run = jax.custom_vjp(plain)
 
@@ -247,6 +326,12 @@ class Scheme(abc.ABC):
     #: along x, then :meth:`volume_rate`); the engine hands dV/dt to :meth:`finish` as
     #: ``f['dV']``
     faces: bool = False
+    #: the symmetry of the rate terms under the exchange of a pair's clouds: −1 where
+    #: rate_terms(J, I) = −rate_terms(I, J) to the bit (pairwise-conservative terms), +1 where
+    #: they are equal, 0 neither. With a symmetric neighbour relation (``kernel_h='h_ij'``) a
+    #: ±1 scheme's rate pass evaluates each window pair once (:meth:`Frame._mirrored`); the
+    #: face terms (:attr:`faces`) are symmetric by definition and evaluated once per face
+    rate_symmetry: int = 0
 
     def slope_terms(self, I: Side, J: Side, g: PairGeometry):
         """Per-pair terms of the scheme's slope pass (only if :attr:`own_slopes`); ``g``: the
@@ -435,13 +520,23 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
             pv.update(factor_inputs(I, J, M, prm, opts))
         return scheme.rate_terms(I, J, pv, prm, opts)
 
+    # a symmetric neighbour relation: each pair is evaluated once where the terms allow it
+    sym_mask = opts.kernel_h == "h_ij"
     if scheme.faces:
         # the faces between each cloud and its neighbours along x (window offsets −1 and +1 of
-        # the sorted frame; each face is evaluated by both of its clouds, with the same value)
+        # the sorted frame). A face's terms are the same seen from either cloud: with a
+        # symmetric mask each face is evaluated once, by the cloud before it, and the cloud
+        # after it takes them shifted by one slot
         face = lambda I, J, M, prm: scheme.face_terms(I, J, geo(I, J, M), prm, opts)
-        f["dV"] = scheme.volume_rate(fr.window(face, [-1], aux=params),
-                                     fr.window(face, [1], aux=params), f)
-    sums = fr.pass_(pass_rates, offs_rates, aux=params)
+        hi = fr.window(face, [1], aux=params)
+        if sym_mask:
+            buf, unpack = buffered(hi)
+            hi, lo = unpack(buf), unpack([shifted(z, 1) for z in buf])
+        else:
+            lo = fr.window(face, [-1], aux=params)
+        f["dV"] = scheme.volume_rate(lo, hi, f)
+    sums = fr.pass_(pass_rates, offs_rates, aux=params,
+                    mirror=scheme.rate_symmetry if sym_mask else 0)
     drho, dv, de = scheme.finish(sums, f)
     dh = -(h / rho) * drho
     if scheme.energy == "total":

@@ -189,6 +189,7 @@ class GodunovPECM(Scheme):
     uses_factor_inputs = False
     faces = True
     self_pair = False          # G_ii = b_i b_i (∇_iW_ii − ∇_iW_ii) = 0: no force on itself
+    rate_symmetry = -1         # G_ji = −G_ij, P*_ji = P*_ij, v*_ji = v*_ij: each pair once
 
     def slope_terms(self, I: Side, J: Side, g: PairGeometry):
         """One-sided slopes of v and p (:func:`one_sided_slope_terms`) from the nearest
@@ -240,12 +241,14 @@ class GodunovPECM(Scheme):
     def face_terms(self, I: Side, J: Side, g: PairGeometry, params: Params, opts: Options):
         """(coupled, v*) of the face between cloud i and its neighbour j along x: 1 and the
         Riemann velocity where the two clouds are a coupled pair, else (0, 0) — a free
-        surface (:func:`volume_rate`). Both clouds of a face evaluate it with the same value
-        (the pair's Riemann problem is mirror-symmetric to the bit)."""
+        surface (:func:`volume_rate`). Symmetric in the pair: with ``kernel_h='h_ij'`` the
+        engine evaluates each face once and hands it to both clouds, so Σ V changes only at
+        the outermost faces, to the bit."""
         _, v_star, coupled = self.pair_riemann(I, J, g.mask, g.r, params, opts)
         k = jnp.minimum(I["vol_ok"], J["vol_ok"]) ** 4
         v_face = face_velocity(v_star, I["v"], J["v"], jnp.minimum(I["c"], J["c"]), k)
-        return jnp.where(coupled, 1.0, 0.0), jnp.where(coupled, v_face, 0.0)
+        return (jnp.where(coupled, 1.0, 0.0).astype(v_face.dtype),
+                jnp.where(coupled, v_face, 0.0))
 
     def volume_rate(self, lo, hi, f: dict):
         """dV_i/dt = v*_{i+½} − v*_{i−½} (:func:`volume_rate`)."""

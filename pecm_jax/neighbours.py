@@ -86,12 +86,13 @@ def column(a_padded, k: int, o, n: int):
 
 
 def materialise(t, a):
-    """``t``, computed into a buffer of its own; linear in ``t`` (so it transposes to itself),
-    with its predicate taken from the primal ``a``. XLA does not fuse across a conditional, so
+    """``t`` (an array or a pytree of float arrays), computed into a buffer of its own; linear
+    in ``t`` (so it transposes to itself), with its predicate taken from the primal ``a``. XLA does not fuse across a conditional, so
     the producer of ``t`` is not copied into (and recomputed by) each of its consumers; an
     ``optimization_barrier`` does not do this on the CPU (it is expanded before fusion). The
     predicate is false only where a[0] is NaN, and that branch keeps the NaN."""
-    return jax.lax.cond(a[0] == a[0], lambda u: u, lambda u: u * jnp.nan, t)
+    nan = lambda u: jax.tree_util.tree_map(lambda q: q * jnp.nan, u)
+    return jax.lax.cond(a[0] == a[0], lambda u: u, nan, t)
 
 
 @jax.custom_jvp

@@ -86,12 +86,11 @@ class PaperPreset(Preset):
 @final
 class AccuratePreset(Preset):
     """The conservative Godunov-type PECM (:mod:`pecm_jax.gpecm`): a pairwise two-shock Riemann
-    problem on limited midpoint states, antisymmetric pair forces, total energy evolved, the
-    pair smoothing length h_ij, the renormalised, linearly corrected (n_c = 1) gradient, and
-    h0 = 1.2 ΔX (sharper shocks than Table III's 1.5 ΔX; docs/accurate_scheme.md).
-    Uncalibrated parameters: α = 1, β = 2 (as Table III, here the impedance's acoustic and
-    shock coefficients), δ = 0.4 (the continuity equation's pressure term, PECM's Φ),
-    τ = 0.25."""
+    problem on limited midpoint states, antisymmetric pair forces, total energy evolved,
+    volumes through Riemann faces, the pair smoothing length h_ij, the renormalised, linearly
+    corrected (n_c = 1) gradient, and h0 = 1.2 ΔX (sharper shocks than Table III's 1.5 ΔX;
+    docs/accurate_scheme.md). Uncalibrated parameters: α = 1, β = 2 (as Table III, here the
+    impedance's acoustic and shock coefficients), τ = 0.25."""
 
     name = "accurate"
     numerics = {"n_c": 1, "h0_over_dx": 1.2}

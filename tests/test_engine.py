@@ -103,3 +103,67 @@ def test_float32_rate_gradients_are_finite_at_the_parameter_edges(preset, option
         leaves = jax.tree_util.tree_leaves(grads(prm.astype(jnp.float32)))
         assert all(bool(jnp.all(jnp.isfinite(g))) for g in leaves), edge
         assert any(float(jnp.max(jnp.abs(g))) > 0 for g in leaves[:4]), edge
+
+
+@pytest.fixture(scope="module")
+def sod_accurate():
+    """A Sod state of the accurate preset after 60 steps (shock, contact and fan formed), its
+    pairs, and the preset's rates evaluated with each pair once (the default) and with the
+    full window (``rate_symmetry = 0``, the scheme as if its terms had no symmetry)."""
+    from pecm_jax.engine import rates
+    from pecm_jax.gpecm import GodunovPECM
+    s = pj.build(pj.load_scene("sod"), "pecm", dx=1 / 180, check=False, preset="accurate")
+    c = pj.simulate(s.clouds, s.model, s.params, n_steps=60, block=30).clouds
+    pairs = pj.find_pairs(c.x, c.h, c.active, s.model.capacity, 2.0, s.model.opts.kernel_h)
+    out = {}
+    for loop in ("unrolled", "vmapped"):
+        for sym in (-1, 0):
+            GodunovPECM.rate_symmetry = sym
+            try:     # a fresh function each time: the attribute is read at trace time
+                f = jax.jit(lambda c, p, lp=loop: rates(c, p, s.model.mats, s.params,
+                                                        s.model.opts, loop=lp))
+                out[loop, sym] = f(c, pairs)
+            finally:
+                GodunovPECM.rate_symmetry = -1
+    return c, pairs, out
+
+
+def test_mirrored_rate_pass_equals_the_full_window(sod_accurate):
+    """The accurate preset's rate pass evaluates each window pair once and hands the partner
+    the negated terms (``Frame._mirrored``), and each face once: its rates equal the full
+    window's, in both pair loops, to round-off; and Σ m dv/dt and Σ m dE/dt, which the full
+    window conserves only to round-off, stay at round-off."""
+    c, _, out = sod_accurate
+    real = np.asarray(c.real)
+    m = np.asarray(c.m)
+    for loop in ("unrolled", "vmapped"):
+        a, b = out[loop, -1], out[loop, 0]
+        for k in ("v", "E", "V", "rho"):
+            x, y = np.asarray(getattr(a, k))[real], np.asarray(getattr(b, k))[real]
+            assert np.max(np.abs(x - y)) <= 1e-13 * np.max(np.abs(y)), (loop, k)
+        for k in ("v", "E"):      # over the real and ghost clouds: the walls' forces too
+            q = m * np.asarray(getattr(a, k))
+            assert abs(float(np.sum(q))) <= 1e-13 * float(np.sum(np.abs(q))), (loop, k)
+
+
+def test_a_mirrored_pass_needs_the_terms_symmetry_and_a_symmetric_window(sod_accurate):
+    """Frame.pass_ with ``mirror``: a symmetric term (|r|) mirrored with +1 equals its full
+    window, with −1 it does not (the mirror is not a no-op); an antisymmetric term (r)
+    mirrored with −1 equals its full window; a one-sided window or a mirror other than ±1 is
+    refused."""
+    from pecm_jax.engine import Frame
+    c, pairs, _ = sod_accurate
+    x = pairs.to_sorted(c.x)[0]
+    fr = Frame(pairs, {"x": x}, "unrolled")
+    offs = [o for o in pairs.offsets if o != 0]
+    sym = lambda I, J, M: (jnp.where(M, jnp.abs(I["x"] - J["x"]), 0.0),)
+    anti = lambda I, J, M: (jnp.where(M, I["x"] - J["x"], 0.0),)
+    full_s, full_a = fr.window(sym, offs)[0], fr.window(anti, offs)[0]
+    np.testing.assert_allclose(fr._mirrored(sym, offs, 1)[0], full_s, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(fr._mirrored(anti, offs, -1)[0], full_a, rtol=0,
+                               atol=1e-15 * float(jnp.max(jnp.abs(x))))
+    assert float(jnp.max(jnp.abs(fr._mirrored(sym, offs, -1)[0] - full_s))) > 1e-3
+    with pytest.raises(ValueError, match="symmetric window"):
+        fr.pass_(anti, [1, 2], mirror=-1)
+    with pytest.raises(ValueError, match="mirror must be"):
+        fr.pass_(anti, offs, mirror=2)

@@ -69,6 +69,10 @@ def test_engine_reproduces_golden_outputs(case):
 
 
 GOLDEN_ACC = np.load(HERE / "golden_accurate.npz")
+# Noh (6015 steps) amplifies round-off: the engine that wrote the golden outputs, with Noh's
+# initial energy perturbed by 1e-15 relative, ends 7.4e-11 from its own golden output
+# (measured 1.4e-10 for the half-window passes)
+TOL_ACC = {"noh/accurate/1mm": 1e-9}
 ACC_CASES = list(make_golden.accurate_cases())
 
 
@@ -76,7 +80,7 @@ ACC_CASES = list(make_golden.accurate_cases())
 def test_accurate_preset_reproduces_its_golden_outputs(case):
     """The accurate preset's end states, saved before the engine evaluated antisymmetric and
     symmetric pair terms over half the window (``tests/golden/make_golden.py --accurate``):
-    the same step count and status, and every field to 1e-12 relative."""
+    the same step count and status, and every field to 1e-12 relative (:data:`TOL_ACC`)."""
     key, name, dx = case
     got, res = make_golden.run_accurate(name, dx)
     assert int(got["code"]) == int(GOLDEN_ACC[f"{key}:code"]), res.status
@@ -85,4 +89,4 @@ def test_accurate_preset_reproduces_its_golden_outputs(case):
     for k in ("x", "v", "rho", "e", "h"):
         want = GOLDEN_ACC[f"{key}:{k}"]
         worst = max(worst, float(np.max(np.abs(got[k] - want)) / np.max(np.abs(want))))
-    assert worst <= 1e-12, f"{key}: {worst:.2e}"
+    assert worst <= TOL_ACC.get(key, 1e-12), f"{key}: {worst:.2e}"
