@@ -28,7 +28,13 @@ FIELDS = ("rho", "v", "p", "e")
 
 def errors(scene, dx, preset):
     sc = pj.load_scene(HERE / "scenes" / f"{scene}.toml")
-    r = pj.run(pj.build(sc, "pecm", dx=dx, preset=preset), progress=False, on_error="return")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        setup = pj.build(sc, "pecm", dx=dx, preset=preset)
+    for w in caught:      # a wave leaving the domain: the exact solution no longer applies
+        if "boundary" in str(w.message):
+            raise SystemExit(f"{scene}: {w.message}; widen its [domain]")
+    r = pj.run(setup, progress=False, on_error="return")
     f = r.fields()
     err = errors_against(sc.exact(), r.t, f["x"], f["rho"], f["v"], f["p"], f["e"],
                          f["m"] / f["rho"], f["district"], f["active"])
