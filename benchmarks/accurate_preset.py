@@ -15,8 +15,8 @@ numbers to ``docs/data/accurate_preset.json``.
 - With ``--calibrated FILE`` (written by ``pecm-jax calibrate ... --preset accurate --out
   FILE``): the held-back problems (Sod720, the blast wave, Noh, Models 3–5 at 1 mm) with the
   uncalibrated and the calibrated parameters.
-- Ablation: the preset with one ingredient switched back (reconstruction off, frozen gradient,
-  n_c = 0, gather kernel h_i) on Sod720 and Noh.
+- Ablation: the preset with one ingredient switched back (the MC limiter, reconstruction off,
+  frozen gradient, n_c = 0, gather kernel h_i) on Sod720 and Noh; a run that stopped says so.
 PySPH's own figures come from ``../shared/peers/pysph/sod.sh`` (``benchmarks/vs_pysph.py`` runs
 both codes in one sitting).
 """
@@ -38,6 +38,7 @@ from pecm_jax.tables import markdown_header, markdown_row
 
 ABLATION = {
     "accurate preset": {},
+    "MC limiter (van_leer) in place of superbee": {"reconstruct": "van_leer"},
     "reconstruction off (first order)": {"reconstruct": "off"},
     "frozen gradient": {"gradient": "frozen"},
     "n_c = 0": {"n_c": 0},
@@ -155,7 +156,9 @@ def main(argv=None):
             a = measure("sod", 1 / 720, change=change)
             b = measure("noh", change=change)
             res["ablation"][label] = {"sod720": a, "noh": b}
-            print(markdown_row([label, f"{a['l1_vol_rho']:.3e}", f"{100 * b['l1_norm_rho']:.2f} %",
+            note = lambda m: "" if m["ok"] else f" (stopped at step {m['steps']})"
+            print(markdown_row([label, f"{a['l1_vol_rho']:.3e}{note(a)}",
+                                f"{100 * b['l1_norm_rho']:.2f} %{note(b)}",
                                 f"{b['plateau_rho']:.3f}"]), flush=True)
     res["wall_s"] = round(time.perf_counter() - t0, 1)
     out = Path(args.out)

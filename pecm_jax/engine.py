@@ -338,8 +338,9 @@ class Scheme(abc.ABC):
         pair geometry (mask ``g.mask``)."""
         raise NotImplementedError
 
-    def slopes(self, sums) -> dict:
-        """Per-cloud fields (name → array) from the summed :meth:`slope_terms`."""
+    def slopes(self, sums, opts: Options) -> dict:
+        """Per-cloud fields (name → array) from the summed :meth:`slope_terms` (limited as
+        ``opts.reconstruct`` says)."""
         raise NotImplementedError
 
     def face_terms(self, I: Side, J: Side, g: PairGeometry, params: Params, opts: Options):
@@ -461,7 +462,7 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
         # the nearest cloud on each side: the window offsets ±1 of the sorted frame (a cloud
         # beyond the support there is no pair: that side's slope is 0, first order)
         slopes = scheme.slopes(fr.window(lambda I, J, M: scheme.slope_terms(I, J, geo(I, J, M)),
-                                         [o for o in (-1, 1) if o in offs]))
+                                         [o for o in (-1, 1) if o in offs]), opts)
     mom = tuple(cb(a) for a in mom)
     nm = 1 if n_c == 0 else 3
     nw = len(scheme.weights)

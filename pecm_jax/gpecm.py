@@ -44,7 +44,8 @@ from .kernels import get_kernel
 from .scheme import Options, Params, PairGeometry, corrected_gradient
 
 __all__ = ["GodunovPECM", "midpoint_states", "riemann_two_shock", "antisymmetric_gradient",
-           "godunov_rate_terms", "volume_rate", "face_velocity", "volume_consistency"]
+           "godunov_rate_terms", "volume_rate", "face_velocity", "volume_consistency",
+           "mc_slope", "superbee_slope", "LIMITERS"]
 
 
 def one_sided_slope_terms(qs_i, qs_j, w, d, M):
@@ -66,6 +67,21 @@ def mc_slope(s_lo, s_hi):
     m = jnp.minimum(jnp.minimum(2.0 * jnp.abs(s_lo), 2.0 * jnp.abs(s_hi)),
                     0.5 * jnp.abs(s_lo + s_hi))
     return jnp.where(ok, jnp.sign(s_lo) * m, 0.0)
+
+
+def superbee_slope(s_lo, s_hi):
+    """The superbee-limited slope of the two one-sided slopes (Roe 1985): where they agree in
+    sign, sign · max(min(2|s₋|, |s₊|), min(|s₋|, 2|s₊|)), else 0. The most compressive of
+    the TVD limiters: it steepens a smeared jump (a weak shock, a contact) back towards the
+    data's own slopes, where MC (:func:`mc_slope`) takes their mean. Exact for linear data."""
+    ok = s_lo * s_hi > 0.0
+    a, b = jnp.abs(s_lo), jnp.abs(s_hi)
+    m = jnp.maximum(jnp.minimum(2.0 * a, b), jnp.minimum(a, 2.0 * b))
+    return jnp.where(ok, jnp.sign(s_lo) * m, 0.0)
+
+
+#: the slope limiter of each ``Options.reconstruct`` (the preset's: superbee)
+LIMITERS = {"van_leer": mc_slope, "superbee": superbee_slope}
 
 
 def midpoint_states(q_i, q_j, s_i, s_j, r):
@@ -198,12 +214,14 @@ class GodunovPECM(Scheme):
         return one_sided_slope_terms((I["v"], I["p"]), (J["v"], J["p"]),
                                      jnp.ones_like(g.r), -g.r, M)
 
-    def slopes(self, sums) -> dict:
+    def slopes(self, sums, opts: Options) -> dict:
+        """The limited slopes of v and p (:data:`LIMITERS` of ``opts.reconstruct``)."""
         (nv_lo, nv_hi), (np_lo, np_hi), (d_lo, d_hi) = sums
         inv = lambda d: jnp.where(d > 0.0, 1.0 / jnp.where(d > 0.0, d, 1.0), 0.0)
         i_lo, i_hi = inv(d_lo), inv(d_hi)
-        return {"sv": mc_slope(nv_lo * i_lo, nv_hi * i_hi),
-                "sp": mc_slope(np_lo * i_lo, np_hi * i_hi)}
+        limit = LIMITERS[opts.reconstruct]
+        return {"sv": limit(nv_lo * i_lo, nv_hi * i_hi),
+                "sp": limit(np_lo * i_lo, np_hi * i_hi)}
 
     def cloud_fields(self, f: dict, opts: Options, mats) -> dict:
         """The pressure floor of each cloud's material: 0 for a no-tension material, else the

@@ -100,7 +100,7 @@ class AccuratePreset(Preset):
 
     @property
     def options(self) -> dict:
-        return {"terms": "godunov", "kernel_h": "h_ij", "reconstruct": "van_leer",
+        return {"terms": "godunov", "kernel_h": "h_ij", "reconstruct": "superbee",
                 "gradient": "renormalised"}
 
     @property

@@ -100,12 +100,16 @@ class Options:
       the values reconstructed linearly to the pair's midpoint with van Leer-limited cloud
       gradients (:func:`limited_difference`; an extension). In smooth flow they are O(h³), so
       the artificial terms no longer make the scheme first order; across a jump the limiter
-      gives the raw difference back. The physical terms (v_ij in 23–25) are unchanged.
+      gives the raw difference back. The physical terms (v_ij in 23–25) are unchanged. With
+      ``terms='godunov'`` it selects the limiter of the midpoint states of the pair Riemann
+      problem: ``'van_leer'`` (van Leer's monotonised central) or ``'superbee'`` (Roe's, the
+      preset's; only there).
     - ``terms``: PECM's pair terms — ``'paper'``: the factors (19)–(22) and rates (23)–(25) as
       printed (:class:`pecm_jax.pecm.PECM`), or ``'godunov'``: the conservative Godunov-type
       PECM of the ``accurate`` preset (:class:`pecm_jax.gpecm.GodunovPECM`; an extension: a
       pairwise Riemann problem in place of Π, Φ and H, antisymmetric pair forces of the
-      mass-weighted corrected kernel (16)–(18), total energy evolved; docs/accurate_scheme.md).
+      volume-weighted corrected kernel (8)–(10), total energy evolved, volumes through Riemann
+      faces; docs/accurate_scheme.md).
       Only for ``method='pecm'``.
     """
 
@@ -128,10 +132,14 @@ class Options:
                        pi2_density=("harmonic", "mean"), mu_h=("h_ij", "h_j"),
                        heat_pairs=("all", "same_material"), gradient=("frozen", "renormalised"),
                        kernel_h=("h_i", "h_ij"), pressure=("p_j", "difference"),
-                       reconstruct=("off", "van_leer"), terms=("paper", "godunov"))
+                       reconstruct=("off", "van_leer", "superbee"), terms=("paper", "godunov"))
         for k, allowed in choices.items():
             if getattr(self, k) not in allowed:
                 raise ValueError(f"option {k} must be one of {allowed}, got {getattr(self, k)!r}")
+        if self.reconstruct == "superbee" and self.terms != "godunov":
+            raise ValueError("option reconstruct='superbee' is a slope limiter of "
+                             "terms='godunov' (the accurate preset); the paper's terms "
+                             "reconstruct with 'van_leer' or 'off'")
         get_kernel(self.kernel)
         if self.terms != "paper" and self.method != "pecm":
             raise ValueError(f"option terms={self.terms!r} is a PECM term set; method "

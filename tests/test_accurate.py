@@ -292,7 +292,7 @@ def test_a_scene_file_can_name_the_preset(tmp_path):
      "preset 'accurate' sets option kernel_h='h_ij'"),
     (["run", "sod", "--preset", "accurate", "--method", "rkpm"], "keeps the paper's baseline"),
     (["paper", "--preset", "accurate", "--options", '{"reconstruct": "off"}', "--models", "sod"],
-     "preset 'accurate' sets option reconstruct='van_leer'"),
+     "preset 'accurate' sets option reconstruct='superbee'"),
 ])
 def test_bad_preset_input_is_a_clear_error(argv, needle, capsys, tmp_path):
     if argv[0] == "paper":
@@ -306,3 +306,18 @@ def test_the_godunov_terms_are_pecm_only():
     with pytest.raises(ValueError, match="PECM term set"):
         pj.Options(method="rkpm", terms="godunov")
     json.dumps(dataclasses.asdict(pj.Options(terms="godunov")))
+
+
+def test_superbee_is_exact_on_linear_data_steeper_than_mc_and_zero_at_an_extremum():
+    """The preset's limiter (:func:`superbee_slope`): s for equal one-sided slopes, the larger
+    of min(2|s₋|, |s₊|) and min(|s₋|, 2|s₊|) where they agree in sign (steeper than MC's),
+    0 at an extremum; and the option is refused with the paper's terms."""
+    from pecm_jax.gpecm import superbee_slope
+    assert float(superbee_slope(jnp.asarray(3.0), jnp.asarray(3.0))) == 3.0
+    assert float(superbee_slope(jnp.asarray(1.0), jnp.asarray(4.0))) == 2.0     # MC: 2.0
+    assert float(superbee_slope(jnp.asarray(1.0), jnp.asarray(1.5))) == 1.5     # MC: 1.25
+    assert float(mc_slope(jnp.asarray(1.0), jnp.asarray(1.5))) == 1.25
+    assert float(superbee_slope(jnp.asarray(-1.0), jnp.asarray(-1.5))) == -1.5
+    assert float(superbee_slope(jnp.asarray(1.0), jnp.asarray(-1.0))) == 0.0
+    with pytest.raises(ValueError, match="superbee"):
+        pj.Options(reconstruct="superbee")

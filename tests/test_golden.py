@@ -79,8 +79,9 @@ ACC_CASES = list(make_golden.accurate_cases())
 @pytest.mark.parametrize("case", ACC_CASES, ids=[c[0] for c in ACC_CASES])
 def test_accurate_preset_reproduces_its_golden_outputs(case):
     """The accurate preset's end states, saved before the engine evaluated antisymmetric and
-    symmetric pair terms over half the window (``tests/golden/make_golden.py --accurate``):
-    the same step count and status, and every field to 1e-12 relative (:data:`TOL_ACC`)."""
+    symmetric pair terms over half the window (``tests/golden/make_golden.py --accurate``;
+    the preset as it was then, MC-limited, ``make_golden.ACCURATE_AS_SAVED``): the same step
+    count and status, and every field to 1e-12 relative (:data:`TOL_ACC`)."""
     key, name, dx = case
     got, res = make_golden.run_accurate(name, dx)
     assert int(got["code"]) == int(GOLDEN_ACC[f"{key}:code"]), res.status

@@ -54,9 +54,20 @@ def accurate_cases():
     yield "sod/accurate/720", "sod", 1.0 / 720
 
 
+# the accurate preset as it was when its golden outputs were saved (MC-limited midpoint states;
+# the preset has since moved to superbee), spelled out as options
+ACCURATE_AS_SAVED = dict(
+    options={"terms": "godunov", "kernel_h": "h_ij", "reconstruct": "van_leer",
+             "gradient": "renormalised"},
+    numerics={"n_c": 1, "h0_over_dx": 1.2}, params={"alpha": 1.0, "beta": 2.0, "tau": 0.25})
+
+
 def run_accurate(name, dx):
-    """One accurate-preset run to t_end (``dx`` None: the scene's own ΔX)."""
-    setup = pj.build(pj.load_scene(name), "pecm", dx=dx, preset="accurate")
+    """One run of the accurate preset as saved (:data:`ACCURATE_AS_SAVED`) to t_end (``dx``
+    None: the scene's own ΔX)."""
+    a = ACCURATE_AS_SAVED
+    scene = pj.load_scene(name).replace(**a["numerics"])
+    setup = pj.build(scene, "pecm", dx=dx, options=a["options"], params=a["params"])
     res = pj.run(setup, on_error="return", progress=False)
     c = res.clouds
     return dict(x=np.asarray(c.x), v=np.asarray(c.v), rho=np.asarray(c.rho), e=np.asarray(c.e),
