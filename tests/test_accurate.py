@@ -164,10 +164,11 @@ def _l1_vol(scene, dx=None, preset="accurate"):
 
 def test_sod720_beats_pysph_magma2():
     """PySPH's Sod tube at 720 clouds: L1_vol(ρ) = Σ b_i |ρ_i − ρ_exact| at or below the issue's
-    1.6e-3, below PySPH magma2's 2.11e-3 (measured 1.00e-3; the paper scheme gives 1.76e-2:
+    1.6e-3, below PySPH magma2's 2.11e-3 (measured 8.30e-4; with the MC limiter in place of
+    superbee 1.00e-3, which the 9e-4 bound refuses; the paper scheme gives 1.76e-2:
     docs/accurate_scheme.md)."""
     r, l1v, _ = _l1_vol("sod", 1 / 720)
-    assert r.ok and l1v <= 1.6e-3
+    assert r.ok and l1v <= 9e-4
 
 
 def _plateau(r, scene, lo, hi, symmetric=False):
@@ -321,3 +322,22 @@ def test_superbee_is_exact_on_linear_data_steeper_than_mc_and_zero_at_an_extremu
     assert float(superbee_slope(jnp.asarray(1.0), jnp.asarray(-1.0))) == 0.0
     with pytest.raises(ValueError, match="superbee"):
         pj.Options(reconstruct="superbee")
+
+
+def test_model5_cells_fall_from_1_to_half_a_millimetre():
+    """Model 5 (two materials moving apart, a vacuum opening): every district's normalised L1
+    of ρ, v, p, e is smaller at ΔX = 0.5 mm than at 1 mm, as `pecm-jax paper` computes them
+    (measured left ρ 1.65 → 1.13 %; with the MC limiter it rose, 1.83 → 1.97 %: the surface
+    cloud then sat in the exact vacuum)."""
+    from pecm_jax.paper.running import case_setup
+    errs = []
+    for dx in (1e-3, 5e-4):
+        s = case_setup("model5", "pecm", dx=dx, preset="accurate")
+        r = pj.run(s, progress=False)
+        f = r.fields()
+        err = errors_against(s.scene.exact(), r.t, f["x"], f["rho"], f["v"], f["p"], f["e"],
+                             f["m"] / f["rho"], f["district"], f["active"])
+        errs.append({(q, d): float(err[q][d]["L1_norm"]) for q in ("rho", "v", "p", "e")
+                     for d in ("d0", "d1")})
+    coarse, fine = errs
+    assert all(fine[k] < coarse[k] for k in coarse), {k: (coarse[k], fine[k]) for k in coarse}
