@@ -43,26 +43,34 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import sys
 import time
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 
-from .cache import Compiled
+from .errors import InputError
+from .cache import Compiled, signature
 from .integrate import Model, simulate
+from .status import Code
 from .metrics import FIELDS, errors_against
 from .progress import bar as progress_bar
 from .progress import move_to
 from .scheme import Params, eos
+from .scene import load_scene
+from .driver import run
+from .scene import build
+from .driver import describe
+from .io import read_json_table
 
 __all__ = ["DEFAULT_NAMES", "OPTIONAL_NAMES", "TrainScene", "Prepared", "CalibrationResult",
-           "prepare", "final_state_loss", "make_loss", "compile_value_and_grad", "log_params",
+           "prepare", "final_state_loss", "make_loss", "compile_value_and_grad", "program_key",
+           "unstable_parameter", "log_params",
            "params_from_log", "field_scales", "with_options",
            "calibrate", "evaluate", "parse_scene", "resolve", "default_spacing",
-           "save_params", "load_params", "add_cli"]
+           "save_params", "load_params"]
 
 DEFAULT_NAMES = ("alpha", "beta", "delta", "theta")
 OPTIONAL_NAMES = ("g1", "g2", "eps", "eta")
@@ -89,21 +97,20 @@ def parse_scene(text: str) -> TrainScene:
         return text
     name, _, dx = str(text).partition("@")
     if not name:
-        raise ValueError(f"empty scene name in {text!r}")
+        raise InputError(f"empty scene name in {text!r}")
     if dx:
         try:
             dxv = float(dx)
         except ValueError:
-            raise ValueError(f"bad spacing in {text!r}: {dx!r} is not a number") from None
+            raise InputError(f"bad spacing in {text!r}: {dx!r} is not a number") from None
         if not (dxv > 0.0 and math.isfinite(dxv)):
-            raise ValueError(f"bad spacing in {text!r}: dx must be > 0")
+            raise InputError(f"bad spacing in {text!r}: dx must be > 0")
         return TrainScene(name, dxv)
     return TrainScene(name)
 
 
 def resolve(spec) -> tuple:
     """(scene, spacing, label ``'name@dx'``) of a training scene or its string."""
-    from .scene import load_scene
     spec = parse_scene(spec)
     sc = load_scene(spec.scene)
     dx = spec.dx if spec.dx is not None else default_spacing(sc)
@@ -149,24 +156,27 @@ def field_scales(solution, extent, t, n: int = 4001) -> dict:
 def prepare(spec: TrainScene | str, params: dict | None = None, *, block: int = 25,
             margin: float = 1.25, check: bool = True) -> Prepared:
     """Build ``spec``, run it once at ``params`` (to size the step count and the neighbour
-    capacity) and fix the loss normalisers."""
-    from .driver import run
-    from .scene import build
+    capacity) and fix the loss normalisers.
+
+    Where the sizing run needed no pair beyond the window (``Result.need_max`` = 0), the
+    loss's program has no extra-pair list: it compiles and runs faster in reverse mode
+    (docs/calibration.md). A calibration step that needs more pairs than the capacity grows
+    it and recompiles (:func:`calibrate`); no pair is dropped."""
     spec = parse_scene(spec)
     sc, dx, label = resolve(spec)
     setup = build(sc, spec.method, dx=dx, t_end=spec.t_end, params=params, check=check,
                   options=dict(spec.options) or None, preset=spec.preset)
     res = run(setup, progress=False, on_error="return")
     if not res.ok:
-        from .driver import describe
-        raise ValueError(f"calibration scene {spec.scene} (dx={dx:.4g}) does not run at the "
+        raise InputError(f"calibration scene {spec.scene} (dx={dx:.4g}) does not run at the "
                          f"initial parameters: {describe(res.status)}")
     setup = res.setup      # with the neighbour capacity the run needed
     # The loss runs without the runtime diagnostics (a failed run shows as a non-finite loss or
-    # t < t_end instead), with the two stages of a step traced one after the other and the
-    # window offsets summed by one vmapped body: the same values to round-off, and the
-    # reverse-mode program docs/calibration.md measures.
-    model = dataclasses.replace(setup.model, check=False, unroll_stages=True, pair_loop="vmapped")
+    # t < t_end instead; a non-finite x or h and a neighbour overflow are still named), the
+    # window offsets summed by one vmapped body, frozen steps skipped (``skip_done``): the same
+    # values to round-off, and the reverse-mode program docs/calibration.md measures.
+    model = dataclasses.replace(setup.model, check=False, pair_loop="vmapped",
+                                n_extra=setup.model.n_extra if res.need_max else 0)
     n_steps = int(math.ceil(margin * res.steps / block)) * block
     real = np.asarray(setup.clouds.real)
     length = float(np.sum(np.asarray(setup.clouds.b)[real]))
@@ -205,42 +215,102 @@ def params_from_log(base: Params, logp: dict) -> Params:
     return dataclasses.replace(base, **{k: jnp.exp(v) for k, v in logp.items()})
 
 
+def _run_loss(logp, clouds, model, base, *, solution, scales, length, n_steps, block, smooth,
+              fields):
+    """(loss, aux) of one run: ``simulate`` at ``base`` with the parameters of ``logp``
+    (frozen steps skipped, ``skip_done``), then :func:`final_state_loss` at the model's t_end.
+    ``aux``: per-field losses, final time, status code and value (for an overflow, the extra
+    pairs needed), ``ok`` (reached t_end, status 0)."""
+    prm = params_from_log(base, logp)
+    carry = simulate(clouds, model, prm, n_steps, block, skip_done=True)
+    t_end = model.t_end
+    loss, per = final_state_loss(carry.clouds, model.mats, solution, t_end, scales, length,
+                                 smooth=smooth, fields=fields)
+    ok = (carry.status.code == 0) & (carry.t >= t_end)
+    return loss, {"per_field": per, "t": carry.t, "code": carry.status.code,
+                  "value": carry.status.value, "ok": ok}
+
+
+def _loss_settings(prep: Prepared, smooth, fields) -> dict:
+    return dict(solution=prep.solution, scales=dict(prep.scales), length=float(prep.length),
+                n_steps=int(prep.n_steps), block=int(prep.block), smooth=float(smooth),
+                fields=tuple(fields))
+
+
 def make_loss(prep: Prepared, base: Params | None = None, *, smooth: float = 1e-4,
               fields=FIELDS):
     """``f(logp) -> (loss, aux)`` for one prepared scene, with logp a dict name → log(value)
     of the parameters being calibrated (others from ``base``, default the setup's).
     ``aux``: per-field losses, final time, status code, ``ok`` (reached t_end, status 0)."""
     base = prep.setup.params if base is None else base
-    mats, t_end = prep.model.mats, prep.model.t_end
+    kw = _loss_settings(prep, smooth, fields)
+    return lambda logp: _run_loss(logp, prep.setup.clouds, prep.model, base, **kw)
 
-    def f(logp):
-        prm = params_from_log(base, logp)
-        carry = simulate(prep.setup.clouds, prep.model, prm, prep.n_steps, prep.block)
-        loss, per = final_state_loss(carry.clouds, mats, prep.solution, t_end, prep.scales,
-                                     prep.length, smooth=smooth, fields=fields)
-        ok = (carry.status.code == 0) & (carry.t >= t_end)
-        return loss, {"per_field": per, "t": carry.t, "code": carry.status.code, "ok": ok}
 
-    return f
+def program_key(prep: Prepared, logp: dict, base: Params | None = None, *,
+                smooth: float = 1e-4, fields=FIELDS) -> tuple:
+    """The key under which :func:`compile_value_and_grad` keeps its program: the signature of
+    its inputs (:func:`pecm_jax.cache.signature` of log-parameters, clouds, model and base
+    parameters: every static field of the model and its options and scheme, every shape and
+    dtype) and every value the program bakes in (exact solution, normalisers, step count,
+    block, smoothing, fields)."""
+    base = prep.setup.params if base is None else base
+    kw = _loss_settings(prep, smooth, fields)
+    baked = tuple(sorted((k, tuple(sorted(v.items())) if isinstance(v, dict) else v)
+                         for k, v in kw.items()))
+    return signature((logp, prep.setup.clouds, prep.model, base), "value_and_grad", baked)
 
 
 def compile_value_and_grad(prep: Prepared, logp: dict, *, smooth: float = 1e-4, fields=FIELDS):
-    """The compiled ``value_and_grad`` (with aux) of :func:`make_loss` at the shapes of
-    ``logp`` — compiled once, called with new parameter values every optimiser step."""
-    key = (prep.label, prep.spec, prep.n_steps, prep.block, prep.model.capacity, smooth,
-           tuple(fields), tuple(sorted(logp)), tuple(sorted(prep.setup.params.to_dict().items())),
-           prep.setup.clouds.n)
-    def make():
-        fn = jax.jit(jax.value_and_grad(make_loss(prep, smooth=smooth, fields=fields),
-                                        has_aux=True))
-        return fn.lower(logp).compile()
+    """``vg(logp) -> ((loss, aux), grad)``: the compiled ``value_and_grad`` of
+    :func:`make_loss` at the shapes of ``logp`` — compiled once per :func:`program_key`,
+    called with new parameter values every optimiser step. Clouds, model and base
+    parameters are arguments of the program, so the key is their signature."""
+    base = prep.setup.params
+    key = program_key(prep, logp, base, smooth=smooth, fields=fields)
+    kw = _loss_settings(prep, smooth, fields)
+    fn = jax.jit(jax.value_and_grad(lambda lp, c, m, b: _run_loss(lp, c, m, b, **kw),
+                                    has_aux=True))
+    clouds, model = prep.setup.clouds, prep.model
+    exe = _COMPILED.get(key, lambda: fn.lower(logp, clouds, model, base).compile())[0]
+    return lambda lp: exe(lp, clouds, model, base)
 
-    return _COMPILED.get(key, make)[0]
 
-
-# compiled value_and_grad per (scene, size, steps, parameters): reused by every calibrate()
-# call in this process
+# compiled value_and_grad programs by program_key: reused by every calibrate() call in this
+# process
 _COMPILED = Compiled()
+
+
+def _with_params(prep: Prepared, logp: dict):
+    """``prep``'s setup (with the capacity its loss runs with, diagnostics on) at the
+    parameters of ``logp``."""
+    prm = params_from_log(prep.setup.params, logp)
+    model = dataclasses.replace(prep.setup.model, n_extra=prep.model.n_extra)
+    return dataclasses.replace(prep.setup, params=prm, model=model)
+
+
+def unstable_parameter(prep: Prepared, good: dict, bad: dict) -> dict:
+    """Which parameter took ``prep``'s run out of its stable range between the accepted values
+    ``good`` and the failed ``bad`` (name → value): the forward run (the driver, runtime
+    diagnostics on) at ``bad``, then, parameter by parameter in order of their relative
+    change, at ``good`` with that one parameter alone moved to its ``bad`` value, until one
+    fails alone. Returns ``{'scene', 'status', 'parameter'}`` (``parameter`` None when no
+    single one fails alone: the combination)."""
+    def status(vals):
+        logp = {k: jnp.log(jnp.asarray(v, prep.setup.dtype)) for k, v in vals.items()}
+        return run(_with_params(prep, logp), progress=False, on_error="return", allocate=False,
+                   max_reallocations=2)
+
+    res = status(bad)
+    out = {"scene": prep.label, "status": describe(res.status), "parameter": None}
+    if res.ok:
+        return out
+    order = sorted(bad, key=lambda k: -abs(math.log(bad[k] / good[k])))
+    for k in order:
+        if bad[k] != good[k] and not status({**good, k: bad[k]}).ok:
+            out["parameter"] = f"{k} {good[k]:.6g} -> {bad[k]:.6g}"
+            break
+    return out
 
 
 def log_params(params, names=DEFAULT_NAMES) -> dict:
@@ -298,7 +368,6 @@ def save_params(path, result: CalibrationResult) -> Path:
 def load_params(path) -> dict:
     """The parameter table of a file written by :func:`save_params` (or a flat table), checked
     key by key (:func:`pecm_jax.io.read_json_table`)."""
-    from .io import read_json_table
     return read_json_table(Path(path), "params") or {}
 
 
@@ -317,8 +386,12 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
     - ``steps``: at most this many optimiser steps; early stop when the best loss has not
       improved by a relative ``rtol`` for ``patience`` steps.
     - A scene whose run needs more steps than allotted (the parameters changed the time
-      steps) gets 1.5× as many (one recompile). A step whose run fails (non-finite, or a
-      neighbour overflow) is undone and the learning rate halved (at most ``max_failures`` times).
+      steps) gets 1.5× as many, and one whose pairs outgrow its neighbour capacity the
+      capacity they need (one recompile each; no pair is dropped). A step whose run fails
+      (non-finite, or stopped) is undone and the learning rate halved (at most
+      ``max_failures`` times); the history records, for each failed step, the scene, its
+      status and the parameter whose change alone takes the run out of its stable range
+      (:func:`unstable_parameter`).
     - ``optimizer``: an ``optax.GradientTransformation`` replacing Adam(``lr``).
     - ``options``: scheme :class:`~pecm_jax.scheme.Options` overrides for every scene (e.g.
       ``{'kernel_h': 'h_ij'}``); saved with the result (``pecm-jax run --options FILE`` reads
@@ -330,24 +403,22 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
 
     Returns a :class:`CalibrationResult` with the best parameters seen and the history.
     """
-    import optax
-
     names = tuple(names)
     bad = [n for n in names if n not in CALIBRATABLE]
     if bad:
-        raise ValueError(f"cannot calibrate {bad}; choose from {CALIBRATABLE} (tau is not "
+        raise InputError(f"cannot calibrate {bad}; choose from {CALIBRATABLE} (tau is not "
                          "calibrated)")
     if not names:
-        raise ValueError("no parameters to calibrate")
+        raise InputError("no parameters to calibrate")
     if steps < 0:
-        raise ValueError(f"steps must be >= 0, got {steps}")
+        raise InputError(f"steps must be >= 0, got {steps}")
     specs = [with_options(parse_scene(s), options, preset) for s in scenes]
     if not specs:
-        raise ValueError("give at least one scene to calibrate on")
+        raise InputError("give at least one scene to calibrate on")
     init = dict(init or {})
     for k, v in init.items():
         if k in names and not (float(v) > 0.0):
-            raise ValueError(f"initial {k} must be > 0 for the log parametrisation, got {v}")
+            raise InputError(f"initial {k} must be > 0 for the log parametrisation, got {v}")
 
     wall0 = time.perf_counter()
     preps = [prepare(s, init, block=block) for s in specs]
@@ -355,52 +426,65 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
     for k in names:
         v = float(getattr(base0, k))
         if not v > 0.0:
-            raise ValueError(f"{k} = {v} cannot be calibrated in log space (must be > 0)")
+            raise InputError(f"{k} = {v} cannot be calibrated in log space (must be > 0)")
     logp = log_params(base0, names)
     tc = time.perf_counter()
     compiled = [compile_value_and_grad(p, logp, smooth=smooth) for p in preps]
     compile_time = time.perf_counter() - tc
 
     def evaluate_all(lp, regrow=3):
-        """Mean loss and gradient over the scenes. A scene whose run needed more steps than
-        allotted (finite, but t < t_end) gets 1.5× the steps (one recompile) and is redone."""
-        tot, grads, per, ok = 0.0, None, {}, True
+        """Mean loss and gradient over the scenes, and the labels of the scenes whose run
+        failed. A scene whose run needed more steps than allotted (finite, but t < t_end) gets
+        1.5× the steps, and one that needed more neighbour pairs than its capacity the
+        capacity they need (:meth:`~pecm_jax.integrate.Model.reallocated`); each is one
+        recompile, and the scene is redone."""
+        tot, grads, per, failed = 0.0, None, {}, []
         for i, prep in enumerate(preps):
             for _ in range(regrow + 1):
                 (val, aux), g = compiled[i](lp)
                 v = float(val)
                 finite = math.isfinite(v) and all(math.isfinite(float(x)) for x in g.values())
-                short = finite and int(aux["code"]) == 0 and float(aux["t"]) < float(
-                    prep.model.t_end)
-                if not short:
+                code = int(aux["code"])
+                if code == Code.OVERFLOW:
+                    # more pairs than the capacity: grow it if the run at these parameters is
+                    # sound (the driver, diagnostics on, reallocating as it goes), else it is
+                    # a failed run (an unstable one scatters its clouds)
+                    fwd = run(_with_params(prep, lp), progress=False, on_error="return",
+                              allocate=False, max_reallocations=4)
+                    if not fwd.ok:
+                        break
+                    prep.model = dataclasses.replace(prep.model, n_extra=fwd.n_extra)
+                elif finite and code == 0 and float(aux["t"]) < float(prep.model.t_end):
+                    prep.n_steps = int(math.ceil(1.5 * prep.n_steps / prep.block)) * prep.block
+                else:
                     break
-                prep.n_steps = int(math.ceil(1.5 * prep.n_steps / prep.block)) * prep.block
                 compiled[i] = compile_value_and_grad(prep, lp, smooth=smooth)
             per[prep.label] = v
-            ok = ok and bool(aux["ok"]) and finite
+            if not (bool(aux["ok"]) and finite):
+                failed.append(i)
             tot += v / len(preps)
             g = {k: x / len(preps) for k, x in g.items()}
             grads = g if grads is None else {k: grads[k] + g[k] for k in g}
-        return tot, grads, per, ok
+        return tot, grads, per, failed
 
     opt = optimizer if optimizer is not None else optax.inject_hyperparams(optax.adam)(
         learning_rate=lr)
     state = opt.init(logp)
     history = []
     bar = progress_bar(steps, "calibrate", progress, unit="step")
-    loss, grads, per, ok = evaluate_all(logp)
-    if not ok:
-        raise ValueError(f"the loss is not defined at the initial parameters ({per})")
+    loss, grads, per, failed = evaluate_all(logp)
+    if failed:
+        raise InputError(f"the loss is not defined at the initial parameters ({per})")
     cur = lambda lp: {k: float(jnp.exp(v)) for k, v in lp.items()}
     initial_loss = loss
     best = (loss, 0, cur(logp))
     since_best, failures, reason = 0, 0, f"reached {steps} steps"
     cur_lr = lr
 
-    def record(k, loss, per, lp, grads, accepted):
+    def record(k, loss, per, lp, grads, accepted, failure=None):
         history.append({"step": k, "loss": loss, "scenes": per, "params": cur(lp),
                         "grad": {n: float(g) for n, g in grads.items()} if grads else {},
-                        "lr": cur_lr, "accepted": accepted,
+                        "lr": cur_lr, "accepted": accepted, "failure": failure,
                         "time": time.perf_counter() - wall0})
 
     record(0, loss, per, logp, grads, True)
@@ -409,10 +493,14 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
     while k < steps:
         updates, new_state = opt.update(grads, state, logp)
         new_lp = optax.apply_updates(logp, updates)
-        n_loss, n_grads, n_per, n_ok = evaluate_all(new_lp)
-        if not n_ok:
+        n_loss, n_grads, n_per, n_failed = evaluate_all(new_lp)
+        if n_failed:
             failures += 1
-            record(k + 1, n_loss, n_per, new_lp, None, False)
+            why = [unstable_parameter(preps[i], cur(logp), cur(new_lp)) for i in n_failed]
+            text = "; ".join(f"{w['scene']}: {w['status']}" + (
+                f" (out of its stable range by {w['parameter']})" if w["parameter"] else
+                " (no single parameter alone: their combination)") for w in why)
+            record(k + 1, n_loss, n_per, new_lp, None, False, failure=text)
             if failures > max_failures or optimizer is not None:
                 reason = f"a run failed at {cur(new_lp)} ({failures} failures)"
                 break
@@ -463,8 +551,6 @@ def evaluate(scenes, params: dict | None = None, *, smooth: float = 1e-4,
     the smooth loss (as in training), the normalised L1 error per field (all clouds), ρ's
     unnormalised L1 (Σ b_i |ρ_i − ρ_exact|) and the status (and the
     :class:`~pecm_jax.driver.Result` under ``'result'`` with ``keep_results``)."""
-    from .driver import describe, run
-    from .scene import build
     rows = []
     for s in scenes:
         spec = with_options(parse_scene(s), options, preset)
@@ -490,54 +576,3 @@ def evaluate(scenes, params: dict | None = None, *, smooth: float = 1e-4,
         if keep_results:
             rows[-1]["result"] = res
     return rows
-
-
-# ---------------------------------------------------------------------------------------------
-# command line
-
-def _cmd_calibrate(args) -> int:
-    from .io import read_json_table
-    names = tuple(n.strip() for n in args.names.split(",") if n.strip())
-    try:
-        init = read_json_table(args.params, "params", "--params") or {}
-        res = calibrate(args.scene, steps=args.steps, lr=args.lr, names=names, init=init,
-                        patience=args.patience, progress=not args.quiet,
-                        options=read_json_table(args.options, "options", "--options"),
-                        preset=args.preset)
-    except ValueError as err:
-        print(f"pecm-jax calibrate: error: {err}", file=sys.stderr)
-        return 2
-    print(f"calibrated on {', '.join(s['label'] for s in res.scenes)}: loss "
-          f"{res.initial_loss:.5g} -> {res.best_loss:.5g} ({100 * res.reduction:.1f} % lower, "
-          f"best step {res.best_step}; {res.stop_reason}); wall {res.wall_time:.0f} s "
-          f"(compile {res.compile_time:.0f} s)")
-    for k, v in res.params.items():
-        print(f"  {k:6s} {res.initial_params[k]:.6g} -> {v:.6g}")
-    if args.out:
-        save_params(args.out, res)
-        more = f" --options {args.out}" if args.options else ""
-        print(f"wrote {args.out} (use: pecm-jax run SCENE --params {args.out}{more})")
-    return 0
-
-
-def add_cli(sub) -> None:
-    c = sub.add_parser("calibrate", help="calibrate alpha, beta, delta, theta by gradient descent "
-                       "against the exact solutions")
-    c.add_argument("scene", nargs="+", help="training scenes: a shipped name or .toml path, "
-                   "optionally @dx in metres (default: twice the scene's dx, 4x on a fixed "
-                   "domain: model1 -> 2 mm, sod -> 0.01), e.g. model1 sod")
-    c.add_argument("--steps", type=int, default=40, help="optimiser steps (default 40)")
-    c.add_argument("--lr", type=float, default=0.1, help="Adam learning rate in log space "
-                   "(default 0.1)")
-    c.add_argument("--names", default=",".join(DEFAULT_NAMES), help="comma-separated parameters "
-                   f"(default {','.join(DEFAULT_NAMES)}; also {','.join(OPTIONAL_NAMES)})")
-    c.add_argument("--params", default=None, help="JSON file of starting parameters")
-    c.add_argument("--options", default=None, help="scheme options for every scene, inline JSON "
-                   "or a JSON file (e.g. '{\"kernel_h\": \"h_ij\"}'); saved in --out")
-    from .cli import _add_preset_arg
-    _add_preset_arg(c)
-    c.add_argument("--patience", type=int, default=8, help="early stop after this many steps "
-                   "without improvement")
-    c.add_argument("--out", default=None, help="write the calibrated parameters (JSON)")
-    c.add_argument("--quiet", action="store_true", help="no progress bar")
-    c.set_defaults(fn=_cmd_calibrate)

@@ -1,15 +1,69 @@
-"""Command line: ``pecm-jax scenes | run | exact | paper`` (also ``python -m pecm_jax``)."""
+"""Command line: ``pecm-jax scenes | presets | run | exact | paper | order | calibrate | cache``
+(also ``python -m pecm_jax``).
+
+The command line owns its process: before any command it turns on JAX's 64-bit mode (float64
+is the default precision) and the persistent compilation cache (:mod:`pecm_jax.cache`), which
+importing the package does not do.
+
+Exit codes: 0 done; 2 the user's input could not be used (a bad scene, argument, parameter or
+option file: :class:`pecm_jax.errors.InputError`, or a missing file), with a one-line message;
+3 a ``run`` that stopped on a runtime diagnostic; 1 a ``paper`` case that raised, or any
+internal error, whose traceback is shown.
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import sys
+from pathlib import Path
 
-__all__ = ["main"]
+import jax
+import matplotlib.pyplot as plt
 
+from . import cache
+from .calibrate import DEFAULT_NAMES, OPTIONAL_NAMES, calibrate, save_params
+from .distributed import init_distributed
+from .driver import describe, run
+from .errors import InputError
+from .io import read_json_table, save_result
+from .metrics import errors_against
+from .order import member_errors, observed_order, order_table, resolution_setups
+from .paper import CASES, reproduce
+from .plotting import plot_order, plot_result
+from .presets import PRESETS, describe_presets, get_preset
+from .scene import build, list_scenes, load_scene
+from .smooth import get_smooth, is_smooth
+from .sweep import sweep
+
+__all__ = ["main", "make_parser", "add_preset_arg", "EXIT_INPUT", "EXIT_STOPPED",
+           "EXIT_FAILED"]
+
+EXIT_FAILED = 1     # a paper case raised (or an internal error: Python's own exit status 1)
+EXIT_INPUT = 2      # the user's input could not be used
+EXIT_STOPPED = 3    # a run stopped on a runtime diagnostic
+
+
+def add_preset_arg(parser):
+    """The ``--preset NAME`` argument every scheme command takes."""
+    parser.add_argument("--preset", default=None, metavar="NAME",
+                        help=f"scheme preset ({', '.join(PRESETS)}; default: the scene's, "
+                             "'paper'); see `pecm-jax presets`")
+
+
+def _methods(text: str, cmd: str) -> tuple:
+    methods = tuple(m.strip() for m in text.split(",") if m.strip())
+    bad = [m for m in methods if m not in ("pecm", "rkpm")]
+    if bad or not methods:
+        raise InputError(f"{cmd}: unknown method(s) {bad or [text]}; choose from pecm, rkpm")
+    return methods
+
+
+# ---------------------------------------------------------------------------------------------
+# scenes, presets, run, exact
 
 def _cmd_scenes(args):
-    from .scene import list_scenes, load_scene
     for name in list_scenes():
         sc = load_scene(name)
         print(f"{name:10s} t_end={sc.t_end:<8.3g} dx={sc.dx:<8.3g} {sc.description}")
@@ -17,22 +71,11 @@ def _cmd_scenes(args):
 
 
 def _cmd_presets(args):
-    from .presets import describe_presets
     print(describe_presets())
     return 0
 
 
-def _add_preset_arg(parser):
-    from .presets import PRESETS
-    parser.add_argument("--preset", default=None, metavar="NAME",
-                        help=f"scheme preset ({', '.join(PRESETS)}; default: the scene's, "
-                             "'paper'); see `pecm-jax presets`")
-
-
 def _cmd_run(args):
-    from .io import read_json_table, save_result
-    from .driver import describe, run
-    from .scene import build, load_scene
     sc = load_scene(args.scene)
     setup = build(sc, args.method, dx=args.dx, t_end=args.t_end, precision=args.precision,
                   params=read_json_table(args.params, "params", "--params"),
@@ -45,47 +88,37 @@ def _cmd_run(args):
               on_error="return")
     print(f"steps={res.steps} t={res.t:.6g} wall={res.wall_time:.3f}s compile={res.compile_time:.2f}s "
           f"status={describe(res.status)}")
-    try:
-        from .metrics import errors_against
-        f = res.fields()
-        err = errors_against(sc.exact(), res.t, f["x"], f["rho"], f["v"], f["p"], f["e"],
-                             f["m"] / f["rho"], f["district"], f["active"])
-        print("normalised L1 error: " + "  ".join(
-            f"{k}={float(err[k]['all']['L1_norm']):.3e}" for k in ("rho", "v", "p", "e")))
-    except Exception as exc:  # exact comparison is informative only
-        print(f"(no comparison with the exact solution: {exc})")
+    if res.fallback_steps:
+        print(f"n_c = 1 fell back to n_c = 0 (a singular moment matrix) in {res.fallback_steps} "
+              f"steps, at most {res.fallback_max} clouds at once")
+    f = res.fields()
+    err = errors_against(sc.exact(), res.t, f["x"], f["rho"], f["v"], f["p"], f["e"],
+                         f["m"] / f["rho"], f["district"], f["active"])
+    print("normalised L1 error: " + "  ".join(
+        f"{k}={float(err[k]['all']['L1_norm']):.3e}" for k in ("rho", "v", "p", "e")))
     if args.out:
         side = save_result(res, args.out)
         print(f"wrote {args.out} and {side}")
     if args.plot:
-        from .plotting import plot_result
         plot_result(res, args.plot)
         print(f"wrote {args.plot}")
-    return 0 if res.ok else 3
+    return 0 if res.ok else EXIT_STOPPED
 
 
 def _cmd_exact(args):
-    from .scene import load_scene
-    sc = load_scene(args.scene)
-    print(sc.exact().table())
+    print(load_scene(args.scene).exact().table())
     return 0
 
 
+# ---------------------------------------------------------------------------------------------
+# paper
+
 def _cmd_paper(args):
-    from .io import read_json_table
-    from .paper import CASES, reproduce
-    methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
+    methods = _methods(args.methods, "pecm-jax paper")
     models = tuple(m.strip() for m in args.models.split(",") if m.strip()) if args.models else None
-    for m in methods:
-        if m not in ("pecm", "rkpm"):
-            print(f"pecm-jax paper: error: unknown method {m!r}; choose from pecm, rkpm",
-                  file=sys.stderr)
-            return 2
     for m in models or ():
         if m not in CASES:
-            print(f"pecm-jax paper: error: unknown model {m!r}; choose from {', '.join(CASES)}",
-                  file=sys.stderr)
-            return 2
+            raise InputError(f"pecm-jax paper: unknown model {m!r}; choose from {', '.join(CASES)}")
     kw = {} if models is None else {"models": models}
     rep = reproduce(dx=args.dx, out_dir=args.out_dir, methods=methods, animate=args.animate,
                     params=read_json_table(args.params, "params", "--params"),
@@ -94,16 +127,133 @@ def _cmd_paper(args):
     print((rep.out_dir / "errors.md").read_text())
     print((rep.out_dir / "summary.md").read_text())
     print("wrote " + ", ".join(str(p) for kind in rep.files.values() for p in kind))
+    failed = [cr for cr in rep.runs.values() if cr.failure]
+    stopped = [cr for cr in rep.runs.values() if not cr.failure and not cr.ok]
+    if stopped:
+        print(f"{len(stopped)} run(s) stopped with a named status (a result, in the tables): "
+              + ", ".join(f"{cr.case.name}/{cr.method}" for cr in stopped))
+    if failed:
+        print(f"pecm-jax paper: {len(failed)} of {len(rep.runs)} case(s) raised:", file=sys.stderr)
+        for cr in failed:
+            print(f"  {cr.case.name}/{cr.method}: {cr.failure}", file=sys.stderr)
+        return EXIT_FAILED
     return 0
 
 
-# Modules that add their own subcommand: each defines ``add_cli(subparsers)`` which adds a parser
-# and sets ``fn`` (a function of the parsed args returning an exit code).
-_PLUGINS: tuple[str, ...] = ("order", "calibrate")
+# ---------------------------------------------------------------------------------------------
+# order
 
+def _cmd_order(args):
+    if args.coordinator:
+        # before any JAX work: every process runs this same command with its own --process-id
+        init_distributed(args.coordinator, args.num_processes, args.process_id,
+                         local_devices=args.local_devices)
+    lead = jax.process_index() == 0       # only process 0 prints and writes
+    methods = _methods(args.methods, "pecm-jax order")
+    dxs = sorted(args.dx, reverse=True)
+    out_dir = Path(args.out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    kw = {"precision": args.precision, "params": read_json_table(args.params, "params", "--params"),
+          "options": read_json_table(args.options, "options", "--options")}
+    if args.preset is not None:
+        kw["preset"] = args.preset
+    scene = get_smooth(args.scene) if is_smooth(args.scene) else load_scene(args.scene)
+    if args.h0_over_dx is not None:
+        scene = dataclasses.replace(scene, h0_over_dx=args.h0_over_dx)
+    if args.n_c is not None:
+        if is_smooth(args.scene):
+            kw["n_c"] = args.n_c
+        else:
+            scene = scene.replace(n_c=args.n_c)
+    name = scene.name
+    h0 = scene.h0_over_dx
+    runs, fits = {}, {}
+    summary = {"scene": name, "dx": dxs, "h0_over_dx": h0, "params": kw["params"] or {},
+               "options": kw["options"] or {},
+               "precision": args.precision, "metric": args.metric, "runs": {}}
+    stem = f"order_{name}" + (f"_{args.tag}" if args.tag else "")
+    for m in methods:
+        mkw = dict(kw)
+        if m not in get_preset(kw.get("preset")).methods:
+            mkw.pop("preset", None)           # a PECM preset: RKPM keeps the baseline
+        setups = resolution_setups(scene, m, dxs, **mkw)
+        res = sweep(setups, progress=not args.quiet, label=name)
+        if not lead:
+            continue
+        errs = [member_errors(r) for r in res]
+        runs[m.upper()] = errs
+        fits[m] = observed_order(dxs, errs, args.metric)
+        print(f"{name} / {m.upper()}: batch of {len(setups)} in {res.wall_time:.2f} s "
+              f"(+{res.compile_time:.2f} s compile); " + ", ".join(
+                  f"dx={d:g}: {r.steps} steps, {r.fields()['x'].size} clouds"
+                  f"{'' if r.ok else ' STOPPED: ' + r.status['name']}" for d, r in zip(dxs, res)))
+        print(order_table(fits[m], f"{name} / {m.upper()}: observed order of {args.metric}"))
+        print()
+        summary["runs"][m] = {"errors": errs, "order": fits[m], "ok": [r.ok for r in res],
+                              "steps": [r.steps for r in res], "wall_time": res.wall_time,
+                              "compile_time": res.compile_time}
+        # written after every method, so a long second method does not lose the first
+        js = out_dir / f"{stem}.json"
+        js.write_text(json.dumps(summary, indent=1))
+        fig_path = Path(args.plot) if args.plot else out_dir / f"{stem}.png"
+        prm = ", ".join(f"{k}={v:g}" for k, v in (kw["params"] or {}).items()) or "Table III"
+        fig = plot_order(dxs, runs, fig_path, args.metric,
+                         title=f"{name}: observed order, h0 = {h0:g} ΔX, {prm}, {args.precision}")
+        plt.close(fig)
+    if lead:
+        print(f"wrote {js} and {fig_path}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# calibrate
+
+def _cmd_calibrate(args) -> int:
+    names = tuple(n.strip() for n in args.names.split(",") if n.strip())
+    init = read_json_table(args.params, "params", "--params") or {}
+    res = calibrate(args.scene, steps=args.steps, lr=args.lr, names=names, init=init,
+                    patience=args.patience, progress=not args.quiet,
+                    options=read_json_table(args.options, "options", "--options"),
+                    preset=args.preset)
+    print(f"calibrated on {', '.join(s['label'] for s in res.scenes)}: loss "
+          f"{res.initial_loss:.5g} -> {res.best_loss:.5g} ({100 * res.reduction:.1f} % lower, "
+          f"best step {res.best_step}; {res.stop_reason}); wall {res.wall_time:.0f} s "
+          f"(compile {res.compile_time:.0f} s)")
+    for k, v in res.params.items():
+        print(f"  {k:6s} {res.initial_params[k]:.6g} -> {v:.6g}")
+    for h in res.history:
+        if not h["accepted"] and h.get("failure"):
+            print(f"  step {h['step']} failed: {h['failure']}")
+    if args.out:
+        save_params(args.out, res)
+        more = f" --options {args.out}" if args.options else ""
+        print(f"wrote {args.out} (use: pecm-jax run SCENE --params {args.out}{more})")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# cache
+
+def _cmd_cache(args):
+    info = cache.compilation_cache_info()
+    where = info["dir"]
+    if where is None:
+        print("the persistent compilation cache is switched off (PECM_JAX_CACHE_DIR=off)")
+        return 0
+    if args.clear:
+        n = cache.clear_compilation_cache()
+        print(f"cleared {n} compiled programs from {where}")
+        info = cache.compilation_cache_info()
+    print(f"location: {where}\nprograms: {info['entries']}\nsize: {info['bytes'] / 1e6:.1f} MB "
+          f"(bound {info['max_size'] / 1e6:.0f} MB, least recently used evicted beyond it)")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# the parser
 
 def make_parser():
-    ap = argparse.ArgumentParser(prog="pecm-jax", description=__doc__)
+    ap = argparse.ArgumentParser(prog="pecm-jax", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("scenes", help="list the shipped scenes").set_defaults(fn=_cmd_scenes)
     sub.add_parser("presets", help="list the scheme presets and what each sets"
@@ -118,7 +268,7 @@ def make_parser():
                    "calibrate --out) or inline JSON (e.g. '{\"alpha\": 2}')")
     r.add_argument("--options", default=None, help="scheme options, inline JSON or a JSON file "
                    "(e.g. '{\"kernel_h\": \"h_ij\"}'; see pecm_jax.Options)")
-    _add_preset_arg(r)
+    add_preset_arg(r)
     r.add_argument("--snapshot-every", type=int, default=None, help="save the state every k steps")
     r.add_argument("--out", default=None, help="write the result .npz (+ .json sidecar)")
     r.add_argument("--plot", default=None, help="write a figure (.png)")
@@ -140,26 +290,80 @@ def make_parser():
                     "JSON file or inline JSON")
     pp.add_argument("--options", default=None, help="scheme options overriding the scenes', "
                     "inline JSON or a JSON file (e.g. '{\"kernel_h\": \"h_ij\"}')")
-    _add_preset_arg(pp)
+    add_preset_arg(pp)
     pp.add_argument("--methods", default="pecm,rkpm", help="comma-separated (default pecm,rkpm)")
     pp.add_argument("--models", default=None, help="comma-separated cases (default: model1,...,"
                     "model5,sod,sod720,noh)")
     pp.add_argument("--quiet", action="store_true", help="no progress output")
     pp.set_defaults(fn=_cmd_paper)
-    for modname in _PLUGINS:
-        import importlib
-        importlib.import_module(f"pecm_jax.{modname}").add_cli(sub)
+
+    o = sub.add_parser("order", help="observed order of accuracy from a vmapped resolution sweep")
+    o.add_argument("scene", help="a shipped scene, a .toml path, or a smooth scene "
+                   "(simple_wave, acoustic_pulse)")
+    o.add_argument("--dx", type=float, nargs="+", default=[2e-3, 1e-3, 5e-4, 2.5e-4],
+                   help="initial spacings [m] (default 2e-3 1e-3 5e-4 2.5e-4)")
+    o.add_argument("--methods", default="pecm,rkpm", help="comma-separated (default pecm,rkpm)")
+    o.add_argument("--precision", choices=("f64", "f32"), default="f64")
+    o.add_argument("--n-c", type=int, choices=(0, 1), default=None,
+                   help="correction order (default: the scene's; simple_wave: 1)")
+    o.add_argument("--h0-over-dx", type=float, default=None,
+                   help="h0/ΔX (default: the scene's, 1.5 as in Table III)")
+    o.add_argument("--params", default=None, help="scheme parameters overriding Table III, "
+                   "inline JSON or a JSON file (e.g. '{\"alpha\": 0, \"delta\": 0}')")
+    o.add_argument("--options", default=None, help="scheme options, inline JSON or a JSON file "
+                   "(e.g. '{\"kernel_h\": \"h_ij\"}')")
+    add_preset_arg(o)
+    o.add_argument("--metric", default="L1", choices=("L1", "L1_norm", "Linf", "Linf_norm"))
+    o.add_argument("--out-dir", default="results", help="where the json and figure go")
+    o.add_argument("--plot", default=None, help="figure path (default OUT_DIR/order_SCENE.png)")
+    o.add_argument("--tag", default="", help="suffix of the output file names")
+    o.add_argument("--quiet", action="store_true", help="no progress bar")
+    d = o.add_argument_group("several processes (jax.distributed): run the same command in "
+                             "every process, each with its own --process-id")
+    d.add_argument("--coordinator", default=None, help="host:port of process 0")
+    d.add_argument("--num-processes", type=int, default=1)
+    d.add_argument("--process-id", type=int, default=0)
+    d.add_argument("--local-devices", type=int, default=None,
+                   help="CPU devices per process (default: the platform's)")
+    o.set_defaults(fn=_cmd_order)
+
+    c = sub.add_parser("calibrate", help="calibrate alpha, beta, delta, theta by gradient descent "
+                       "against the exact solutions")
+    c.add_argument("scene", nargs="+", help="training scenes: a shipped name or .toml path, "
+                   "optionally @dx in metres (default: twice the scene's dx, 4x on a fixed "
+                   "domain: model1 -> 2 mm, sod -> 0.01), e.g. model1 sod")
+    c.add_argument("--steps", type=int, default=40, help="optimiser steps (default 40)")
+    c.add_argument("--lr", type=float, default=0.1, help="Adam learning rate in log space "
+                   "(default 0.1)")
+    c.add_argument("--names", default=",".join(DEFAULT_NAMES), help="comma-separated parameters "
+                   f"(default {','.join(DEFAULT_NAMES)}; also {','.join(OPTIONAL_NAMES)})")
+    c.add_argument("--params", default=None, help="JSON file of starting parameters")
+    c.add_argument("--options", default=None, help="scheme options for every scene, inline JSON "
+                   "or a JSON file (e.g. '{\"kernel_h\": \"h_ij\"}'); saved in --out")
+    add_preset_arg(c)
+    c.add_argument("--patience", type=int, default=8, help="early stop after this many steps "
+                   "without improvement")
+    c.add_argument("--out", default=None, help="write the calibrated parameters (JSON)")
+    c.add_argument("--quiet", action="store_true", help="no progress bar")
+    c.set_defaults(fn=_cmd_calibrate)
+
+    k = sub.add_parser("cache", help="show where the persistent compilation cache is and how "
+                       "big (and clear it)")
+    k.add_argument("--clear", action="store_true", help="delete its compiled programs")
+    k.set_defaults(fn=_cmd_cache)
     return ap
 
 
 def main(argv=None) -> int:
     args = make_parser().parse_args(argv)
-    from .scene import SceneError
+    jax.config.update("jax_enable_x64", True)
+    if args.cmd != "cache":
+        cache.enable_compilation_cache()
     try:
         return args.fn(args)
-    except (SceneError, ValueError, FileNotFoundError) as err:  # bad input: a message, no traceback
+    except (InputError, FileNotFoundError) as err:  # the user's input: a message, exit 2
         print(f"pecm-jax: error: {err}", file=sys.stderr)
-        return 2
+        return EXIT_INPUT
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -21,12 +21,14 @@ from __future__ import annotations
 import jax
 import numpy as np
 
+from .errors import InputError
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
 __all__ = ["init_distributed", "mesh_sharding", "put"]
 
 
 def mesh_sharding(n_dev):
     """A sharding of a leading batch axis over the first ``n_dev`` devices (a one-axis mesh)."""
-    from jax.sharding import Mesh, NamedSharding, PartitionSpec
     mesh = Mesh(np.asarray(jax.devices()[:n_dev]), ("batch",))
     return NamedSharding(mesh, PartitionSpec("batch"))
 
@@ -45,19 +47,19 @@ def init_distributed(coordinator: str, num_processes: int, process_id: int, *,
                      local_devices: int | None = None) -> None:
     """Join a multi-process run (every process calls it, before any other JAX work).
 
-    ``coordinator``: ``host:port`` of process 0; ``local_devices``: CPU devices per process (sets
-    ``--xla_force_host_platform_device_count``; only before JAX's backend starts). On the CPU the
+    ``coordinator``: ``host:port`` of process 0; ``local_devices``: CPU devices per process (JAX's
+    ``jax_num_cpu_devices``; only before JAX's backend starts). On the CPU the
     cross-process collectives (used to gather results) go through gloo."""
-    import os
     if not (isinstance(num_processes, int) and num_processes >= 1):
-        raise ValueError(f"num_processes must be an integer >= 1, got {num_processes!r}")
+        raise InputError(f"num_processes must be an integer >= 1, got {num_processes!r}")
     if not (isinstance(process_id, int) and 0 <= process_id < num_processes):
-        raise ValueError(f"process_id must be in [0, {num_processes}), got {process_id!r}")
+        raise InputError(f"process_id must be in [0, {num_processes}), got {process_id!r}")
     if ":" not in str(coordinator):
-        raise ValueError(f"coordinator must be 'host:port', got {coordinator!r}")
+        raise InputError(f"coordinator must be 'host:port', got {coordinator!r}")
     if local_devices is not None:
-        flag = f"--xla_force_host_platform_device_count={int(local_devices)}"
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + flag).strip()
+        if isinstance(local_devices, bool) or not isinstance(local_devices, int) or local_devices < 1:
+            raise InputError(f"local_devices must be an integer >= 1, got {local_devices!r}")
+        jax.config.update("jax_num_cpu_devices", int(local_devices))
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     jax.distributed.initialize(coordinator_address=str(coordinator),
                                num_processes=num_processes, process_id=process_id)

@@ -24,10 +24,10 @@ import time
 from typing import Any, Callable
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from .cache import Compiled
+from .errors import InputError
+from .cache import Compiled, signature
 from .integrate import advance, init_carry, stable_dt
 from .kernels import get_kernel
 from .neighbours import MAX_EXTRA, allocate
@@ -36,6 +36,7 @@ from .progress import bar as progress_bar
 from .scheme import eos
 from .state import Clouds
 from .status import Code, describe, report, step_limit_report
+from jax.experimental import multihost_utils
 
 __all__ = ["run", "Result", "SimulationError", "estimate_steps", "advance_chunk", "batched_chunk", "sequence_chunk", "BATCH_AXIS", "LAYOUTS", "drive",
            "Driven", "compiled", "fetch", "initial_capacity", "overflow_text",
@@ -57,7 +58,11 @@ class SimulationError(RuntimeError):
 class Result:
     """The outcome of :func:`run`. ``clouds`` is the final (or last good) state; ``setup`` the
     run's setup with the neighbour capacity the run ended with (``k_half``, ``n_extra``; the
-    caller's setup is not changed)."""
+    caller's setup is not changed). ``fallback_steps``: the steps in which the n_c = 1
+    correction of some real cloud fell back to n_c = 0 (a singular moment matrix), and
+    ``fallback_max`` the most clouds that did so in one rate evaluation (0 and 0 for n_c = 0).
+    ``need_max``: the most neighbour pairs beyond the window a step needed (0: the window held
+    every pair of the run)."""
 
     setup: Any
     clouds: Clouds
@@ -70,6 +75,9 @@ class Result:
     k_half: int = 0
     n_extra: int = 0
     reallocations: int = 0
+    fallback_steps: int = 0
+    fallback_max: int = 0
+    need_max: int = 0
 
     @property
     def ok(self) -> bool:
@@ -129,21 +137,11 @@ the tuples of carries and of blocks run."""
 _COMPILED = Compiled()      # compiled chunks by input signature, kept for the process
 
 
-def _signature(tree, *extra):
-    """The key of a compiled chunk: tree structure (with the static fields), and each leaf's
-    shape, dtype, weak type and, for an array split over devices, its sharding."""
-    from jax.sharding import NamedSharding
-    leaves, treedef = jax.tree_util.tree_flatten(tree)
-    shard = lambda a: a.sharding if isinstance(getattr(a, "sharding", None), NamedSharding) else None
-    return (treedef, tuple((jnp.shape(a), jnp.result_type(a).name, getattr(a, "weak_type", False),
-                            shard(a)) for a in leaves)) + extra
-
-
 def compiled(fn, carry, model, params, **static) -> tuple[Callable, float]:
     """``fn`` (:data:`advance_chunk` or :data:`batched_chunk`) compiled for these inputs and
     static arguments, and the seconds spent compiling it now (0 when this process compiled
     the same signature before)."""
-    key = _signature((carry, model, params), id(fn), *sorted(static.items()))
+    key = signature((carry, model, params), id(fn), *sorted(static.items()))
     return _COMPILED.get(key, lambda: fn.lower(carry, model, params, **static).compile())
 
 
@@ -153,7 +151,6 @@ def fetch(tree):
     def get(a):
         if getattr(a, "is_fully_addressable", True):
             return np.asarray(a)
-        from jax.experimental import multihost_utils
         return np.asarray(multihost_utils.process_allgather(a, tiled=True))
     return jax.tree_util.tree_map(get, tree)
 
@@ -191,9 +188,9 @@ def drive(carry, model, params, *, limit, chunk_steps: int = 500, block: int = 5
     ``bar``: a progress bar of the least advanced member's fraction of its t_end, with the
     steps taken."""
     if layout not in LAYOUTS:
-        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
+        raise InputError(f"layout must be one of {LAYOUTS}, got {layout!r}")
     if save and layout != "single":
-        raise ValueError("drive: save= needs layout='single'")
+        raise InputError("drive: save= needs layout='single'")
     fn = {"single": advance_chunk, "vmap": batched_chunk, "sequence": sequence_chunk}[layout]
     seq = layout == "sequence"
 
@@ -300,15 +297,15 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
       (else start from ``setup.model.n_extra`` as it is).
     """
     if on_error not in ("raise", "return"):
-        raise ValueError(f"on_error must be 'raise' or 'return', got {on_error!r}")
+        raise InputError(f"on_error must be 'raise' or 'return', got {on_error!r}")
     if snapshot_every is not None and snapshot_every < 1:
-        raise ValueError(f"snapshot_every must be >= 1, got {snapshot_every}")
+        raise InputError(f"snapshot_every must be >= 1, got {snapshot_every}")
     for key, val, lo in (("chunk_steps", chunk_steps, 1), ("block", block, 1),
                          ("max_steps", max_steps, 1), ("max_reallocations", max_reallocations, 0)):
         if val is None and key == "max_steps":
             continue
         if isinstance(val, bool) or not isinstance(val, int) or val < lo:
-            raise ValueError(f"{key} must be an integer >= {lo}, got {val!r}")
+            raise InputError(f"{key} must be an integer >= {lo}, got {val!r}")
     max_steps = max_steps or 100 * estimate_steps(setup) + 100
     if snapshot_every:
         block = snapshot_every
@@ -343,7 +340,8 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
     res = Result(setup=dataclasses.replace(setup, model=model), clouds=carry.clouds, t=t,
                  steps=steps, status=rep, wall_time=d.wall_time, compile_time=d.compile_time,
                  snapshots=snapshot_dict, k_half=model.k_half, n_extra=model.n_extra,
-                 reallocations=d.reallocations)
+                 reallocations=d.reallocations, fallback_steps=int(carry.fallback_steps),
+                 fallback_max=int(carry.fallback_max), need_max=int(carry.need_max))
     if rep["code"] != Code.OK and on_error == "raise":
         raise SimulationError(describe(rep), rep)
     return res

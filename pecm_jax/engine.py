@@ -1,7 +1,9 @@
 """The pair engine: pair passes over the window and the extra pairs, shared by every scheme.
 
-A *scheme* (:class:`Scheme`; :class:`pecm_jax.pecm.PECM`, :class:`pecm_jax.rkpm.RKPM`) supplies
-its pair terms; the engine evaluates them. :func:`rates` runs one evaluation of the rates in
+A *scheme* (:class:`pecm_jax.schemes.Scheme`: :class:`pecm_jax.pecm.PECM`,
+:class:`pecm_jax.rkpm.RKPM`, :class:`pecm_jax.gpecm.GodunovPECM`; found for a run's options in
+:mod:`pecm_jax.registry`) supplies its pair terms and trace-time flags; the engine evaluates
+them. :func:`evaluate_rates` runs one evaluation of the rates in
 the sorted frame of the :class:`~pecm_jax.neighbours.Pairs`, in two pair passes (three with
 ``n_c = 1`` or the limited reconstruction):
 
@@ -11,14 +13,14 @@ the sorted frame of the :class:`~pecm_jax.neighbours.Pairs`, in two pair passes 
 3. **rates** — the scheme's factors and discrete equations.
 
 A pass calls a *term* ``term(I, J, M)``: ``I`` and ``J`` map field names to the values of the
-two clouds of each pair (:class:`Side`), ``M`` is the pair mask, and the term returns a pytree of
+two clouds of each pair (:class:`pecm_jax.schemes.Side`), ``M`` is the pair mask, and the term returns a pytree of
 per-pair arrays, summed onto cloud i. Over the window a side is a per-cloud array (I) or a
 shifted column (J), unrolled offset by offset (or, with ``loop='vmapped'``, one vmapped body);
 over the extra pairs both sides are gathers and the sum is a segment sum. The same term serves
 both, so no scheme code knows the layout.
 
 A scheme whose rate terms are antisymmetric under the exchange of a pair's clouds
-(:attr:`Scheme.rate_symmetry`, a pairwise-conservative force) has, with a symmetric neighbour
+(``Scheme.rate_symmetry``, a pairwise-conservative force) has, with a symmetric neighbour
 relation (``kernel_h='h_ij'``), each window pair evaluated once, at its positive offset, and the
 negated terms handed to the partner (:meth:`Frame._mirrored`); its faces are evaluated once
 each the same way. The per-offset terms are computed into buffers of their own, two outputs
@@ -27,21 +29,22 @@ packed in one complex buffer (:func:`buffered`).
 
 from __future__ import annotations
 
-import abc
-
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 
 from .kernels import get_kernel
 from .neighbours import Pairs, column, cotangent_barrier, materialise, padded
+from .registry import scheme_for
 from .scheme import (Options, PairGeometry, Params, Rates, compression_gate,
                      correction_coefficients, divergence_term, eos, gradient_renormalisation,
                      heat_gate, limited_difference, moments, mu_ij, pecm_kernel_gradient,
-                     renormalisation_moments, rkpm_kernel_gradient, zeta)
+                     renormalisation_moments, rkpm_kernel_gradient, singular_moments, zeta)
+from .schemes import Scheme, Side
 from .state import Clouds, MaterialTable
 
-__all__ = ["Scheme", "Side", "Frame", "PairGeometry", "pair_geometry", "pair_sum", "shifted",
-           "rates",
+__all__ = ["Frame", "PairGeometry", "pair_geometry", "pair_sum", "shifted", "rates",
+           "evaluate_rates",
            "UNROLL_MAX_K_HALF", "PAIR_LOOPS", "PAIR_ADJOINTS"]
 
 UNROLL_MAX_K_HALF = 8
@@ -50,20 +53,6 @@ PAIR_LOOPS = ("auto", "unrolled", "vmapped")
 #: or ``'pass'`` (:func:`adjoint_pass`: a ``custom_vjp`` per pass that recomputes each offset's
 #: pair terms in the backward pass and assembles their cotangents offset by offset)
 PAIR_ADJOINTS = ("autodiff", "pass")
-
-
-class Side:
-    """The values of one cloud of each pair: ``side['rho']``. Over the window the i side holds
-    per-cloud arrays and the j side their shifted columns; over the extra pairs both are
-    gathers. Values are made on first use and kept."""
-
-    def __init__(self, get):
-        self._get, self._cache = get, {}
-
-    def __getitem__(self, name):
-        if name not in self._cache:
-            self._cache[name] = self._get(name)
-        return self._cache[name]
 
 
 def pair_geometry(I: Side, J: Side, M, kernel, kernel_h: str = "h_i") -> PairGeometry:
@@ -299,75 +288,6 @@ def adjoint_pass(fr: Frame, term, offsets, aux, extra: bool, mirror: int = 0):
     return run(floats, aux, others, fr.pairs)
 
 
-class Scheme(abc.ABC):
-    """A scheme: its correction weights and its pair terms over the shared engine.
-
-    ``weights``: the per-cloud weights ω_j of its corrected kernels ('b' = m/ρ for W^RKPM,
-    'm' for W^PECM); the engine forms each kernel's corrected gradient, named ``grad_<weight>``
-    in the pair values handed to :meth:`rate_terms`."""
-
-    weights: tuple = ()
-    #: the energy the scheme's third rate is of: 'internal' (de/dt) or 'total' (dE/dt,
-    #: E = e + v²/2; the integrator then updates E, conservatively in time)
-    energy: str = "internal"
-
-    #: True: with ``reconstruct`` on, the scheme limits its own slopes (:meth:`slope_terms`
-    #: over each cloud's nearest neighbour on either side, and :meth:`slopes`) in place of the
-    #: engine's cloud gradients g_v, g_e, g_p
-    own_slopes: bool = False
-    #: the pair values of :func:`factor_inputs` (the paper's modularizing factors) are handed to
-    #: :meth:`rate_terms`
-    uses_factor_inputs: bool = True
-    #: False: the scheme's rate terms vanish on the self pair (i, i) (the engine then leaves it
-    #: out of the rate pass; with n_c = 1 the self pair's corrected gradient is not zero)
-    self_pair: bool = True
-    #: True: the scheme evolves each cloud's volume through the faces it shares with its nearest
-    #: neighbour on either side (:meth:`face_terms` of each cloud and the previous and the next
-    #: along x, then :meth:`volume_rate`); the engine hands dV/dt to :meth:`finish` as
-    #: ``f['dV']``
-    faces: bool = False
-    #: the symmetry of the rate terms under the exchange of a pair's clouds: −1 where
-    #: rate_terms(J, I) = −rate_terms(I, J) to the bit (pairwise-conservative terms), +1 where
-    #: they are equal, 0 neither. With a symmetric neighbour relation (``kernel_h='h_ij'``) a
-    #: ±1 scheme's rate pass evaluates each window pair once (:meth:`Frame._mirrored`); the
-    #: face terms (:attr:`faces`) are symmetric by definition and evaluated once per face
-    rate_symmetry: int = 0
-
-    def slope_terms(self, I: Side, J: Side, g: PairGeometry):
-        """Per-pair terms of the scheme's slope pass (only if :attr:`own_slopes`); ``g``: the
-        pair geometry (mask ``g.mask``)."""
-        raise NotImplementedError
-
-    def slopes(self, sums, opts: Options) -> dict:
-        """Per-cloud fields (name → array) from the summed :meth:`slope_terms` (limited as
-        ``opts.reconstruct`` says)."""
-        raise NotImplementedError
-
-    def face_terms(self, I: Side, J: Side, g: PairGeometry, params: Params, opts: Options):
-        """Per-face values of the face between cloud i and the next cloud j along x (only if
-        :attr:`faces`; ``g.mask`` is False where j is not i's neighbour)."""
-        raise NotImplementedError
-
-    def volume_rate(self, lo, hi, f: dict):
-        """dV/dt of every cloud from the :meth:`face_terms` of its faces with the previous
-        (``lo``) and the next (``hi``) cloud along x."""
-        raise NotImplementedError
-
-    def cloud_fields(self, f: dict, opts: Options, mats: MaterialTable) -> dict:
-        """Extra per-cloud fields the scheme's pair terms read (default: none); ``f`` holds the
-        engine's fields, among them the material index ``material``."""
-        return {}
-
-    @abc.abstractmethod
-    def rate_terms(self, I: Side, J: Side, pv: dict, params: Params, opts: Options):
-        """Per-pair terms (dρ, dv, de) of cloud i; ``pv``: the engine's pair values (geometry
-        ``g``, mask ``M``, b_j, v_ij, the corrected gradients, the factor inputs)."""
-
-    @abc.abstractmethod
-    def finish(self, sums, f: dict):
-        """(dρ/dt, dv/dt, de/dt) of every cloud from the summed terms and the cloud fields."""
-
-
 # the corrected kernel gradient of each correction weight: W^RKPM (b_j) and W^PECM (m_j)
 KERNEL_GRADIENTS = {"b": rkpm_kernel_gradient, "m": pecm_kernel_gradient}
 
@@ -394,27 +314,51 @@ def factor_inputs(I: Side, J: Side, M, params: Params, opts: Options) -> dict:
                 zeta_ij=0.5 * (I["z"] + J["z"]))
 
 
-def _scheme(opts: Options) -> Scheme:
-    """The term set of ``opts``: (method, terms) → scheme."""
-    from .gpecm import GodunovPECM
-    from .pecm import PECM
-    from .rkpm import RKPM
-    return {("pecm", "paper"): PECM, ("rkpm", "paper"): RKPM,
-            ("pecm", "godunov"): GodunovPECM}[(opts.method, opts.terms)]()
-
-
 def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opts: Options,
-          loop: str = "auto", adjoint: str = "autodiff") -> Rates:
+          loop: str = "auto", adjoint: str = "autodiff", scheme: Scheme | None = None) -> Rates:
+    """Time derivatives of (x, v, ρ, e, h) of every cloud over the neighbour ``pairs``
+    (:func:`evaluate_rates`), refusing a pair set that overflowed its capacity: its sums would
+    miss the pairs that did not fit. Outside jit the error gives the count needed; under jit
+    the run stops with an error that names the capacity (:func:`equinox.error_if`).
+    ``scheme``: the term set (default: the registry's for ``opts``,
+    :func:`pecm_jax.registry.scheme_for`)."""
+    over = pairs.overflow
+    if not isinstance(over, jax.core.Tracer):
+        if bool(over):
+            raise ValueError(
+                f"rates: the pairs overflowed their capacity (k_half = {pairs.k_half}, "
+                f"n_extra = {pairs.n_extra}); the state needs {int(pairs.need)} extra pairs. "
+                "Find them with a capacity that holds them (pecm_jax.neighbours.allocate)")
+        return evaluate_rates(clouds, pairs, mats, params, opts, loop, adjoint, scheme)
+    out = evaluate_rates(clouds, pairs, mats, params, opts, loop, adjoint, scheme)
+    return eqx.error_if(out, over, f"rates: the pairs overflowed their capacity (k_half = "
+                        f"{pairs.k_half}, n_extra = {pairs.n_extra}): some pairs are missing "
+                        "from the sums; pairs.need holds the count needed")
+
+
+def evaluate_rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params,
+                   opts: Options, loop: str = "auto", adjoint: str = "autodiff",
+                   scheme: Scheme | None = None) -> Rates:
     """Time derivatives of (x, v, ρ, e, h) of every cloud (ghost and padding rates are zeroed
     by the integrator, not here): dx/dt = v, dh/dt = −(h/ρ) dρ/dt, and the scheme's dρ/dt,
-    dv/dt, de/dt from its pair terms (the passes of this module); returned in cloud order.
+    dv/dt, de/dt from its pair terms (the passes of this module); returned in cloud order,
+    with the count of real clouds whose n_c = 1 correction fell back to n_c = 0
+    (``Rates.fallback``).
+
+    The pairs' overflow flag is not read here: the integrator carries it in the run's status
+    (:func:`pecm_jax.integrate.step`), and :func:`rates` refuses it.
 
     ``loop``: ``'unrolled'`` window offsets, ``'vmapped'`` (one traced body; what reverse-mode
     calibration uses), or ``'auto'`` (unrolled up to k_half = 8). ``adjoint``: how reverse mode
-    differentiates each pair pass (:data:`PAIR_ADJOINTS`)."""
+    differentiates each pair pass (:data:`PAIR_ADJOINTS`). ``scheme``: the term set (default:
+    the registry's for ``opts``)."""
     if loop not in PAIR_LOOPS:
         raise ValueError(f"pair loop must be one of {PAIR_LOOPS}, got {loop!r}")
-    scheme = _scheme(opts)
+    scheme = scheme_for(opts) if scheme is None else scheme
+    if (scheme.method, scheme.terms) != (opts.method, opts.terms):
+        raise ValueError(f"scheme {type(scheme).__name__} is for method={scheme.method!r}, "
+                         f"terms={scheme.terms!r}; the options say method={opts.method!r}, "
+                         f"terms={opts.terms!r}")
     kernel = get_kernel(opts.kernel)
     kh = pairs.k_half
     if loop == "auto":
@@ -468,6 +412,12 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
     nw = len(scheme.weights)
     coef = {w: correction_coefficients(mom[k * nm:(k + 1) * nm], n_c)
             for k, w in enumerate(scheme.weights)}
+    # the real clouds whose n_c = 1 correction (of any weight) fell back to n_c = 0
+    real = cs.active & ~cs.ghost
+    singular = jnp.zeros(real.shape, bool)
+    for k in range(len(scheme.weights)):
+        singular = singular | singular_moments(mom[k * nm:(k + 1) * nm], n_c)
+    fallback = jnp.sum(real & singular).astype(jnp.int32)
     if renorm:
         ns = n_c + 1
         for k, w in enumerate(scheme.weights):
@@ -544,9 +494,11 @@ def rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Params, opt
         dE = de
         if scheme.faces:
             dv, drho, dE, dh, dV = pairs.to_clouds(dv, drho, dE, dh, f["dV"])
-            return Rates(x=clouds.v, v=dv, rho=drho, e=dE - clouds.v * dv, h=dh, E=dE, V=dV)
+            return Rates(x=clouds.v, v=dv, rho=drho, e=dE - clouds.v * dv, h=dh, E=dE, V=dV,
+                         fallback=fallback)
         dv, drho, dE, dh = pairs.to_clouds(dv, drho, dE, dh)
-        return Rates(x=clouds.v, v=dv, rho=drho, e=dE - clouds.v * dv, h=dh, E=dE)
+        return Rates(x=clouds.v, v=dv, rho=drho, e=dE - clouds.v * dv, h=dh, E=dE,
+                     fallback=fallback)
     dv, drho, de, dh = pairs.to_clouds(dv, drho, de, dh)
-    return Rates(x=clouds.v, v=dv, rho=drho, e=de, h=dh)
+    return Rates(x=clouds.v, v=dv, rho=drho, e=de, h=dh, fallback=fallback)
 

@@ -37,9 +37,12 @@ parameters (δ, ε, g1, g2, η, θ) take no part.
 
 from __future__ import annotations
 
+import dataclasses
+from typing import final
+
 import jax.numpy as jnp
 
-from .engine import Scheme, Side
+from .schemes import Scheme, Side
 from .kernels import get_kernel
 from .scheme import Options, Params, PairGeometry, corrected_gradient
 
@@ -196,16 +199,20 @@ def godunov_rate_terms(p_star, v_star, G):
     return (-p_star * G, -p_star * v_star * G)
 
 
+@final
+@dataclasses.dataclass(frozen=True)
 class GodunovPECM(Scheme):
     """The conservative Godunov-type PECM term set (``Options(terms='godunov')``)."""
 
-    weights = ("b",)
-    energy = "total"
-    own_slopes = True
-    uses_factor_inputs = False
-    faces = True
-    self_pair = False          # G_ii = b_i b_i (∇_iW_ii − ∇_iW_ii) = 0: no force on itself
-    rate_symmetry = -1         # G_ji = −G_ij, P*_ji = P*_ij, v*_ji = v*_ij: each pair once
+    method = "pecm"
+    terms = "godunov"
+    weights: tuple = ("b",)
+    energy: str = "total"
+    own_slopes: bool = True
+    uses_factor_inputs: bool = False
+    faces: bool = True
+    self_pair: bool = False     # G_ii = b_i b_i (∇_iW_ii − ∇_iW_ii) = 0: no force on itself
+    rate_symmetry: int = -1     # G_ji = −G_ij, P*_ji = P*_ij, v*_ji = v*_ij: each pair once
 
     def slope_terms(self, I: Side, J: Side, g: PairGeometry):
         """One-sided slopes of v and p (:func:`one_sided_slope_terms`) from the nearest

@@ -11,9 +11,10 @@ reverse-mode memory grows with the number of blocks, not of steps. Members past 
 status is not OK, are frozen (the update is selected away), so a fixed step count can be
 differentiated and batched.
 
-Status: a run carries a :class:`Status`. A step that would overflow the neighbour capacity, or
-(with ``check=True``) produce a non-finite value, ρ ≤ 0, e < 0 in an ideal gas, or a time step
-below 1e-6 of the first, is not taken: the state stays as it was before that step and the status
+Status: a run carries a :class:`Status`. A step that would overflow the neighbour capacity,
+leave a cloud with a non-finite x or h (which would take it out of every pair; tested whatever
+``check`` says), or (with ``check=True``) produce any non-finite value, ρ ≤ 0, a state outside
+its EOS domain (e < 0 in an ideal gas), or a time step below 1e-6 of the first, is not taken: the state stays as it was before that step and the status
 names the step, the time, the cloud and the quantity. The driver (:mod:`pecm_jax.driver`) turns it
 into an exception or a returned report.
 """
@@ -28,10 +29,12 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array
 
-from .engine import PAIR_ADJOINTS, PAIR_LOOPS, rates
+from .engine import PAIR_ADJOINTS, PAIR_LOOPS, evaluate_rates
 from .kernels import get_kernel
 from .neighbours import Capacity, find_pairs, uniform
+from .registry import scheme_for
 from .scheme import Options, Params, eos
+from .schemes import Scheme
 from .state import Clouds, MaterialTable
 from .status import Code, Quantity
 
@@ -57,6 +60,12 @@ class Model(eqx.Module):
     ``'autodiff'`` (JAX transposes the traced pass; forward mode works too) or ``'pass'``
     (:func:`pecm_jax.engine.adjoint_pass`, a ``custom_vjp`` per pass: the same gradient, and
     ``jax.jvp``/``jax.jacfwd`` raise JAX's error for forward mode of a ``custom_vjp``).
+    ``scheme`` (static): the term set and its trace-time flags
+    (:class:`~pecm_jax.schemes.Scheme`); by default, and whenever the given one is for another
+    method or terms than ``opts``, the registry's scheme of ``opts``
+    (:func:`pecm_jax.registry.scheme_for`). Being static, it is part of every key under which
+    a compiled program is kept: a variant (``dataclasses.replace(model.scheme, ...)``) compiles
+    a program of its own.
     """
 
     mats: MaterialTable
@@ -69,6 +78,16 @@ class Model(eqx.Module):
     pair_loop: str = eqx.field(static=True, default="auto")
     pair_adjoint: str = eqx.field(static=True, default="autodiff")
     batch_axis: str | None = eqx.field(static=True, default=None)
+    scheme: Scheme | None = eqx.field(static=True, default=None)
+
+    def __post_init__(self):
+        if not isinstance(self.opts, Options):
+            raise TypeError(f"Model.opts must be a pecm_jax.Options, got {type(self.opts).__name__}")
+        sch = self.scheme
+        if sch is not None and not isinstance(sch, Scheme):
+            raise TypeError(f"Model.scheme must be a pecm_jax.schemes.Scheme, got {sch!r}")
+        if sch is None or (sch.method, sch.terms) != (self.opts.method, self.opts.terms):
+            self.scheme = scheme_for(self.opts)
 
     def __check_init__(self):
         Capacity(self.k_half, self.n_extra)
@@ -102,17 +121,26 @@ class Status(eqx.Module):
 
 
 class Carry(eqx.Module):
+    """The state a run carries from step to step. ``fallback_steps``: the steps taken in which
+    the n_c = 1 correction of some real cloud fell back to n_c = 0 (a singular moment matrix,
+    :func:`pecm_jax.scheme.singular_moments`); ``fallback_max``: the most clouds that did so in
+    one rate evaluation. ``need_max``: the most neighbour pairs beyond the window any accepted
+    stage needed (0 when the window held every pair)."""
+
     clouds: Clouds
     t: Array
     step: Array      # steps taken
     dt0: Array       # first time step (for the collapse test)
     status: Status
+    fallback_steps: Array
+    fallback_max: Array
+    need_max: Array
 
 
 def init_carry(clouds: Clouds, t0: float = 0.0) -> Carry:
     dt = clouds.x.dtype
-    return Carry(clouds, jnp.asarray(t0, dt), jnp.asarray(0, jnp.int32), jnp.asarray(0, dt),
-                 Status.ok(dt))
+    i0 = jnp.asarray(0, jnp.int32)
+    return Carry(clouds, jnp.asarray(t0, dt), i0, jnp.asarray(0, dt), Status.ok(dt), i0, i0, i0)
 
 
 def stable_dt(clouds: Clouds, c, tau):
@@ -179,16 +207,19 @@ def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_ove
     cloud = jnp.where(overflow, first_over, -1).astype(jnp.int32)
     qty = jnp.where(overflow, Quantity.PAIRS, -1).astype(jnp.int32)
     val = jnp.where(overflow, need, 0).astype(dtype)
-    if not check:
-        return code, cloud, qty, val
     real = new.active & ~new.ghost
     cands = []
-    for q in (Quantity.X, Quantity.V, Quantity.RHO, Quantity.E, Quantity.H):
+    # a non-finite x or h takes the cloud out of every pair (pecm_jax.neighbours.find_pairs):
+    # tested even without the diagnostics, so that such a run never ends as "ok"
+    quantities = ((Quantity.X, Quantity.V, Quantity.RHO, Quantity.E, Quantity.H) if check
+                  else (Quantity.X, Quantity.H))
+    for q in quantities:
         a = getattr(new, q.label)
         cands.append((NONFINITE, q, real & ~jnp.isfinite(a), a))
-    cands.append((RHO_NONPOS, Quantity.RHO, real & (new.rho <= 0.0), new.rho))
-    outside = mats.inadmissible(new.rho, new.e, new.material)   # state outside its EOS domain
-    cands.append((E_NEG, Quantity.E, real & outside, new.e))
+    if check:
+        cands.append((RHO_NONPOS, Quantity.RHO, real & (new.rho <= 0.0), new.rho))
+        outside = mats.inadmissible(new.rho, new.e, new.material)   # outside its EOS domain
+        cands.append((E_NEG, Quantity.E, real & outside, new.e))
 
     def locate(found):
         code, cloud, qty, val = found
@@ -206,6 +237,8 @@ def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_ove
                       batch_axis)
     # a refused value wins over an overflow: a non-finite state is not a reason to reallocate
     code, cloud, qty, val = jax.lax.cond(any_bad, locate, lambda f: f, (code, cloud, qty, val))
+    if not check:
+        return code, cloud, qty, val
     collapse = (dt0 > 0) & (dt_cfl < 1e-6 * dt0) & (code == OK)
     code = jnp.where(collapse, DT_COLLAPSE, code)
     qty = jnp.where(collapse, Quantity.DT, qty)
@@ -230,22 +263,26 @@ def step(carry: Carry, model: Model, params: Params) -> Carry:
     support = get_kernel(opts.kernel).support
 
     def stage(k, state):
-        at, over, first, need = state
+        at, over, first, need, fb = state
         pairs = find_pairs(at.x, at.h, at.active, model.capacity, support, opts.kernel_h,
                            model.batch_axis)
         frac = jnp.where(k == 0, 0.5, 1.0).astype(dt.dtype)
-        r = rates(at, pairs, model.mats, params, opts, model.pair_loop, model.pair_adjoint)
+        r = evaluate_rates(at, pairs, model.mats, params, opts, model.pair_loop,
+                           model.pair_adjoint, model.scheme)
         nxt = _apply(cl, r, frac * dt)
         first = jnp.where(over, first, pairs.first_overflow)
-        return nxt, over | pairs.overflow, first, jnp.maximum(need, pairs.need)
+        return (nxt, over | pairs.overflow, first, jnp.maximum(need, pairs.need),
+                jnp.maximum(fb, r.fallback))
 
-    init = (cl, jnp.asarray(False), jnp.asarray(-1, jnp.int32), jnp.asarray(0, jnp.int32))
+    i0 = jnp.asarray(0, jnp.int32)
+    init = (cl, jnp.asarray(False), jnp.asarray(-1, jnp.int32), i0, i0)
     if model.unroll_stages:
-        new, overflow, first_over, need = stage(1, stage(0, init))
+        new, overflow, first_over, need, fallback = stage(1, stage(0, init))
     else:
         # each trip checkpointed: reverse mode then stacks one state per trip, not every
         # intermediate of the rates (forward runs unaffected)
-        new, overflow, first_over, need = jax.lax.fori_loop(0, 2, jax.checkpoint(stage), init)
+        new, overflow, first_over, need, fallback = jax.lax.fori_loop(
+            0, 2, jax.checkpoint(stage), init)
 
     dt0 = jnp.where(carry.step == 0, dt_cfl, carry.dt0)
     code, cloud, qty, val = _diagnose(new, model.mats, dt_cfl, dt0, overflow, first_over,
@@ -259,12 +296,17 @@ def step(carry: Carry, model: Model, params: Params) -> Carry:
                     time=jnp.where(fail, carry.t, st.time), cloud=jnp.where(fail, cloud, st.cloud),
                     quantity=jnp.where(fail, qty, st.quantity), value=jnp.where(fail, val, st.value))
     t = jnp.where(adv, jnp.where(last, model.t_end, carry.t + dt), carry.t)
+    fell = adv & (fallback > 0)
     return Carry(clouds=clouds, t=t, step=carry.step + adv.astype(jnp.int32),
-                 dt0=jnp.where(adv, dt0, carry.dt0), status=status)
+                 dt0=jnp.where(adv, dt0, carry.dt0), status=status,
+                 fallback_steps=carry.fallback_steps + fell.astype(jnp.int32),
+                 fallback_max=jnp.where(fell, jnp.maximum(carry.fallback_max, fallback),
+                                        carry.fallback_max),
+                 need_max=jnp.where(adv, jnp.maximum(carry.need_max, need), carry.need_max))
 
 
 def advance(carry: Carry, model: Model, params: Params, n_blocks: int, block: int,
-            save: bool = False, early_exit: bool = False):
+            save: bool = False, early_exit: bool = False, skip_done: bool = False):
     """``n_blocks × block`` steps: an outer ``lax.scan`` over ``jax.checkpoint``-ed inner scans.
 
     Returns ``(carry, snapshots)``; with ``save`` the snapshots are the carry's clouds and time
@@ -274,12 +316,22 @@ def advance(carry: Carry, model: Model, params: Params, n_blocks: int, block: in
     stops after the first block at whose end the run is done (t_end reached or a step refused),
     so the frozen steps of the chunk's remaining blocks are not executed; the state is the same.
     Returns ``(carry, blocks run)``. Not reverse-differentiable (a while loop).
+
+    ``skip_done``: each step is a ``lax.cond`` that skips the work of a frozen step (the run
+    done, or a step refused) instead of computing it and selecting it away: the same state,
+    and a fixed step count larger than the run needs costs little more than the run, in the
+    forward and in reverse mode (calibration). Under ``jax.vmap`` the cond becomes a select,
+    which computes both sides.
     """
 
     # Each step is checkpointed too: reverse mode then keeps one carry per step of the block
     # being differentiated instead of every intermediate of every step (forward runs are
     # unaffected).
     one = jax.checkpoint(lambda cc: step(cc, model, params))
+    if skip_done:
+        take = one
+        frozen = lambda cc: (cc.t >= model.t_end) | (cc.status.code != OK)
+        one = lambda cc: jax.lax.cond(frozen(cc), lambda c: c, take, cc)
 
     @jax.checkpoint
     def inner(c):
@@ -307,7 +359,8 @@ def advance(carry: Carry, model: Model, params: Params, n_blocks: int, block: in
     return jax.lax.scan(outer, carry, None, length=n_blocks)
 
 
-def simulate(clouds: Clouds, model: Model, params: Params, n_steps: int, block: int = 50) -> Carry:
+def simulate(clouds: Clouds, model: Model, params: Params, n_steps: int, block: int = 50,
+             skip_done: bool = False) -> Carry:
     """A whole run as one pure, jittable, differentiable function: at most ``n_steps`` steps
     (rounded up to whole blocks); steps after t_end are frozen no-ops. Check
     ``carry.t == model.t_end`` and ``carry.status.code == 0`` on the result.
@@ -315,5 +368,5 @@ def simulate(clouds: Clouds, model: Model, params: Params, n_steps: int, block: 
     For reverse mode, trace it as :mod:`pecm_jax.calibrate` does: ``model`` with
     ``unroll_stages=True`` and ``pair_loop='vmapped'`` (costs in docs/performance.md)."""
     n_blocks = max(1, -(-int(n_steps) // int(block)))
-    carry, _ = advance(init_carry(clouds), model, params, n_blocks, block)
+    carry, _ = advance(init_carry(clouds), model, params, n_blocks, block, skip_done=skip_done)
     return carry

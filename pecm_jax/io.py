@@ -9,6 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import InputError
+from .scheme import TABLE_III, Params
+from .scene import _OPTION_KEYS
+from .scheme import Options
+
 __all__ = ["save_result", "summary", "read_json_table", "DOCUMENT_KEYS"]
 
 # the top-level keys of a parameter file as pecm_jax.calibrate.save_params writes it
@@ -29,6 +34,7 @@ def summary(result) -> dict:
         "wall_time_s": result.wall_time, "compile_time_s": result.compile_time,
         "k_half": result.k_half, "n_extra": result.n_extra,
         "reallocations": result.reallocations,
+        "n_c_fallback": {"steps": result.fallback_steps, "max_clouds": result.fallback_max},
     }
 
 
@@ -62,7 +68,7 @@ def read_json_table(source, kind: str, flag: str | None = None) -> dict | None:
     ``FileNotFoundError``. Returns None for an empty ``source`` and for a document without a
     ``kind`` table; parameters come back as floats."""
     if kind not in ("params", "options"):
-        raise ValueError(f"kind must be 'params' or 'options', got {kind!r}")
+        raise InputError(f"kind must be 'params' or 'options', got {kind!r}")
     if source is None or not str(source).strip():
         return None
     flag = flag or kind
@@ -77,20 +83,20 @@ def read_json_table(source, kind: str, flag: str | None = None) -> dict | None:
     try:
         d = json.loads(path.read_text() if is_file else str(source))
     except json.JSONDecodeError as err:
-        raise ValueError(f"{flag}: not a JSON object or a JSON file: {str(source)!r} "
+        raise InputError(f"{flag}: not a JSON object or a JSON file: {str(source)!r} "
                          f"({err})") from None
     if not isinstance(d, dict):
-        raise ValueError(f"{flag}: {where}: expected a JSON object of scheme {kind}, got {d!r}")
+        raise InputError(f"{flag}: {where}: expected a JSON object of scheme {kind}, got {d!r}")
     if set(d) & set(DOCUMENT_KEYS):
         unknown = sorted(set(d) - set(DOCUMENT_KEYS))
         if unknown:
-            raise ValueError(f"{flag}: {where}: unknown key(s) {unknown}; a parameter file has "
+            raise InputError(f"{flag}: {where}: unknown key(s) {unknown}; a parameter file has "
                              f"{', '.join(DOCUMENT_KEYS)}")
         d = d.get(kind)
         if d is None:
             return None
         if not isinstance(d, dict):
-            raise ValueError(f"{flag}: {where}: {kind!r} must be a JSON object, got {d!r}")
+            raise InputError(f"{flag}: {where}: {kind!r} must be a JSON object, got {d!r}")
         where += f", table {kind!r}"
     return (_checked_params if kind == "params" else _checked_options)(d, f"{flag}: {where}")
 
@@ -100,34 +106,31 @@ def _is_number(v) -> bool:
 
 
 def _checked_params(d: dict, where: str) -> dict:
-    from .scheme import TABLE_III, Params
     for k, v in d.items():
         if k not in TABLE_III:
-            raise ValueError(f"{where}: unknown scheme parameter {k!r}; known: "
+            raise InputError(f"{where}: unknown scheme parameter {k!r}; known: "
                              f"{', '.join(TABLE_III)}")
         if not _is_number(v):
-            raise ValueError(f"{where}: scheme parameter {k!r} must be a number, got {v!r}")
+            raise InputError(f"{where}: scheme parameter {k!r} must be a number, got {v!r}")
     try:
-        Params.make(**d)
+        Params.check(**d)
     except ValueError as err:
-        raise ValueError(f"{where}: {err}") from None
+        raise InputError(f"{where}: {err}") from None
     return {k: float(v) for k, v in d.items()}
 
 
 def _checked_options(d: dict, where: str) -> dict:
-    from .scene import _OPTION_KEYS
-    from .scheme import Options
     defaults = {f.name: f.default for f in dataclasses.fields(Options)}
     for k, v in d.items():
         if k not in _OPTION_KEYS:
-            raise ValueError(f"{where}: unknown scheme option {k!r}; known: "
+            raise InputError(f"{where}: unknown scheme option {k!r}; known: "
                              f"{', '.join(sorted(_OPTION_KEYS))}")
         number = isinstance(defaults[k], float)
         if not (_is_number(v) if number else isinstance(v, type(defaults[k]))):
-            raise ValueError(f"{where}: option {k!r} must be a "
+            raise InputError(f"{where}: option {k!r} must be a "
                              f"{'number' if number else 'string'}, got {v!r}")
     try:
         Options(**d)
     except (ValueError, TypeError) as err:
-        raise ValueError(f"{where}: {err}") from None
+        raise InputError(f"{where}: {err}") from None
     return dict(d)

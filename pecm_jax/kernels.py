@@ -12,6 +12,8 @@ import dataclasses
 
 import jax.numpy as jnp
 
+from .errors import InputError
+
 __all__ = ["Kernel", "CubicSpline", "WendlandC2", "KERNELS", "get_kernel"]
 
 
@@ -109,4 +111,4 @@ def get_kernel(name: str) -> Kernel:
     try:
         return KERNELS[name]
     except KeyError:
-        raise ValueError(f"unknown kernel {name!r}; known: {sorted(KERNELS)}") from None
+        raise InputError(f"unknown kernel {name!r}; known: {sorted(KERNELS)}") from None

@@ -57,6 +57,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .errors import InputError
+
 __all__ = ["EOS", "EOSParameterError", "Material", "StiffenedGas", "MieGruneisen", "JWL", "Tait",
            "ideal_gas", "EOS_KINDS", "eos_from_params", "pressure", "sound_speed",
            "energy_from_pressure", "check_state"]
@@ -64,7 +66,7 @@ __all__ = ["EOS", "EOSParameterError", "Material", "StiffenedGas", "MieGruneisen
 _TINY_C2 = 1e-30
 
 
-class EOSParameterError(ValueError):
+class EOSParameterError(InputError):
     """An EOS parameter out of its allowed range; ``key`` names the parameter."""
 
     def __init__(self, msg: str, key: str = ""):
@@ -227,29 +229,29 @@ class EOS(eqx.Module):
         it would be floored silently), or c² < 0.
         """
         if isinstance(rho, bool) or not isinstance(rho, (int, float)) or not math.isfinite(rho):
-            raise ValueError(f"{where}: density must be a finite number (rho, kg/m^3), got {rho!r}")
+            raise InputError(f"{where}: density must be a finite number (rho, kg/m^3), got {rho!r}")
         if rho <= 0.0:
-            raise ValueError(f"{where}: density must be > 0 kg/m^3 (rho), got {rho}")
+            raise InputError(f"{where}: density must be > 0 kg/m^3 (rho), got {rho}")
         if rho >= self.rho_max:
-            raise ValueError(f"{where}: density rho = {rho:g} kg/m^3 is outside the domain of "
+            raise InputError(f"{where}: density rho = {rho:g} kg/m^3 is outside the domain of "
                              f"{self.describe()}: it must be < {self.rho_max:.6g} kg/m^3")
         for key, val, unit in (("e", e, "J/kg"), ("p", p, "Pa")):
             if val is not None and (isinstance(val, bool) or not isinstance(val, (int, float))
                                     or not math.isfinite(val)):
-                raise ValueError(f"{where}: {key} must be a finite number, got {val!r} ({unit})")
+                raise InputError(f"{where}: {key} must be a finite number, got {val!r} ({unit})")
         if e is None and p is None:
-            raise ValueError(f"{where}: give the specific internal energy e (J/kg) or the "
+            raise InputError(f"{where}: give the specific internal energy e (J/kg) or the "
                              "pressure p (Pa)")
         if e is None:
             if p < 0.0:
-                raise ValueError(f"{where}: pressure must be >= 0 Pa (p), got {p}")
+                raise InputError(f"{where}: pressure must be >= 0 Pa (p), got {p}")
             e = self.e(rho, p)
         p_eos = float(self.pressure_raw(rho, e))
         if p is None:
             p = p_eos
         scale = self._mismatch_scale(rho, e, p)
         if abs(p - p_eos) > rtol * scale:
-            raise ValueError(
+            raise InputError(
                 f"{where}: pressure p = {p:.6e} Pa disagrees with EOS(rho={rho:.6e}, e={e:.6e}) = "
                 f"{p_eos:.6e} Pa (relative difference {abs(p - p_eos) / scale:.2e} > {rtol:.0e}); "
                 f"give consistent values, or give only one of e and p")
@@ -257,11 +259,11 @@ class EOS(eqx.Module):
             kind = ("a no-tension material cannot start in tension (its pressure would be "
                     "floored at 0)" if self.no_tension else "the initial state must hold no "
                     "tension")
-            raise ValueError(f"{where}: EOS pressure {p_eos:.6e} Pa is negative; {kind}: "
+            raise InputError(f"{where}: EOS pressure {p_eos:.6e} Pa is negative; {kind}: "
                              "allowed p >= 0 Pa")
         c2 = float(self.sound_speed_sq(rho, e, float(self.pressure(rho, e))))
         if not c2 >= 0.0:           # c² = 0 is a cold gas at p = 0: allowed, as before
-            raise ValueError(f"{where}: the state (rho={rho:g} kg/m^3, e={e:g} J/kg) is outside "
+            raise InputError(f"{where}: the state (rho={rho:g} kg/m^3, e={e:g} J/kg) is outside "
                              f"the domain of {self.describe()}: c^2 = {c2:.3e} m^2/s^2, must be "
                              ">= 0")
         return float(e), float(p)
@@ -644,7 +646,7 @@ def eos_from_params(kind: str, params: dict, *, no_tension: bool, name: str = ""
     values out of range; ``ValueError`` for an unknown kind.
     """
     if kind not in EOS_KINDS:
-        raise ValueError(f"unknown eos {kind!r}; known: {sorted(EOS_KINDS)}")
+        raise InputError(f"unknown eos {kind!r}; known: {sorted(EOS_KINDS)}")
     cls = EOS_KINDS[kind]
     allowed = set(cls.PARAMS) if kind != "ideal_gas" else {"gamma"}
     extra = set(params) - allowed

@@ -18,9 +18,11 @@ value is finite. L_d is Σ b over the district's valid clouds, or ``district_len
   the exact vacuum still count, with exact value 0; its v and e do not).
 - A NaN / inf in the *solver* field of a counted cloud is not masked: it propagates, so a blow-up
   shows as a non-finite error.
-- Zero normalisers (max|exact| = 0, e.g. v in Model 1's star region alone, or an empty district;
-  L_d = 0) fall back to 1, i.e. the normalised value equals the unnormalised one; an empty district
-  gives 0 for every entry.
+- Zero normalisers (max|exact| = 0, e.g. v in Model 1's star region alone; L_d = 0) fall back to
+  1, i.e. the normalised value equals the unnormalised one.
+- A district with no valid clouds has no error: called on concrete arrays, :func:`errors` raises
+  an :class:`~pecm_jax.errors.InputError` naming it; traced (inside jit), its entries are NaN.
+  Never 0.
 - Masked slots use the double-``where`` pattern (values replaced before arithmetic), so padding
   holding NaN or garbage gives neither NaN values nor NaN gradients.
 
@@ -30,9 +32,11 @@ differentiable (returns a pytree of scalar arrays).
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .errors import InputError
 from .tables import markdown
 
 __all__ = ["FIELDS", "errors", "errors_against", "format_table"]
@@ -63,12 +67,18 @@ def errors(x, rho, v, p, e, b, district, valid, exact_fields, *, n_districts: in
 
     masks = {_district_key(d): valid & (district == d) for d in range(n_districts)}
     masks["all"] = valid
+    counts = {k: jnp.sum(m) for k, m in masks.items()}
+    if not any(isinstance(a, jax.core.Tracer) for a in counts.values()):
+        empty = [k for k, n in counts.items() if int(n) == 0]
+        if empty:
+            raise InputError(f"errors: district(s) {', '.join(empty)} have no valid clouds; "
+                             "their error is undefined")
     if district_length is None:
         lengths = {k: jnp.sum(jnp.where(m, b_safe, 0.0)) for k, m in masks.items()}
     else:
         dl = [jnp.asarray(L, dtype=b_safe.dtype) for L in district_length]
         if len(dl) != n_districts:
-            raise ValueError(f"district_length needs {n_districts} entries, got {len(dl)}")
+            raise InputError(f"district_length needs {n_districts} entries, got {len(dl)}")
         lengths = {_district_key(d): dl[d] for d in range(n_districts)}
         lengths["all"] = sum(dl[1:], dl[0])
 
@@ -90,8 +100,10 @@ def errors(x, rho, v, p, e, b, district, valid, exact_fields, *, n_districts: in
             scale = jnp.where(scale > 0.0, scale, 1.0)
             L = lengths[key]
             L = jnp.where(L > 0.0, L, 1.0)
-            res[key] = {"L1": L1, "Linf": Linf, "L1_norm": L1 / (L * scale),
-                        "Linf_norm": Linf / scale}
+            vals = {"L1": L1, "Linf": Linf, "L1_norm": L1 / (L * scale),
+                    "Linf_norm": Linf / scale}
+            some = counts[key] > 0          # an empty district: NaN, never 0 (docstring)
+            res[key] = {k: jnp.where(some, v, jnp.nan) for k, v in vals.items()}
         out[name] = res
     return out
 

@@ -8,19 +8,26 @@ equations are (23)–(25).
 
 from __future__ import annotations
 
+import dataclasses
+from typing import final
+
 import jax.numpy as jnp
 
-from .engine import Scheme, Side
+from .schemes import Scheme, Side
 from .scheme import (Options, Params, heat_flux_pecm, pecm_rate_terms, pi_pecm_1, pi_pecm_2,
                      velocity_factor)
 
 __all__ = ["PECM"]
 
 
+@final
+@dataclasses.dataclass(frozen=True)
 class PECM(Scheme):
     """The PECM term set: Π^PECM_1,2 (19–20), H^PECM (21), Φ^PECM (22), rates (23)–(25)."""
 
-    weights = ("b", "m")
+    method = "pecm"
+    terms = "paper"
+    weights: tuple = ("b", "m")
 
     def rate_terms(self, I: Side, J: Side, pv: dict, params: Params, opts: Options):
         M = pv["M"]

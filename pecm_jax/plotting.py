@@ -10,9 +10,15 @@ right red), the method markers (PECM circles, RKPM crosses) and the log-scale ru
 
 from __future__ import annotations
 
+import matplotlib.pyplot as plt
+import matplotlib.ticker
 import numpy as np
 
-__all__ = ["plot_result", "plot_results", "FIELDS", "PANEL_FIELDS", "FIELD_SYMBOL", "FIELD_UNIT",
+from .errors import InputError
+from .metrics import FIELDS as METRIC_FIELDS
+from .order import observed_order
+
+__all__ = ["plot_result", "plot_results", "plot_order", "FIELDS", "PANEL_FIELDS", "FIELD_SYMBOL", "FIELD_UNIT",
            "DISTRICT_COLORS", "METHOD_MARKERS", "LOG_RATIO", "log_scale"]
 
 FIELD_SYMBOL = {"rho": "ρ", "v": "v", "p": "p", "e": "e"}
@@ -41,9 +47,6 @@ def log_scale(values, *, all_positive: bool = True) -> bool:
 def plot_results(results, path=None, title=None, exact=True, labels=None, n_exact=2000):
     """One four-panel figure for one or more :class:`~pecm_jax.driver.Result` of the same scene
     (e.g. PECM and RKPM overlaid). Returns the matplotlib figure (and saves it to ``path``)."""
-    import matplotlib
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
 
     results = [r for r in results if r is not None]
     fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), constrained_layout=True)
@@ -54,7 +57,7 @@ def plot_results(results, path=None, title=None, exact=True, labels=None, n_exac
     if exact:
         try:
             sol = scene.exact()
-        except Exception:  # exact solver unavailable for this scene: draw the clouds only
+        except InputError:  # no exact solution for this scene: draw the clouds only
             sol = None
     all_x = np.concatenate([r.fields()["x"] for r in results])
     lo, hi = all_x.min(), all_x.max()
@@ -93,3 +96,34 @@ def plot_results(results, path=None, title=None, exact=True, labels=None, n_exac
 
 def plot_result(result, path=None, **kw):
     return plot_results([result], path, **kw)
+
+
+def plot_order(dxs, runs: dict, path=None, metric: str = "L1", district: str = "all",
+               title: str = ""):
+    """Log–log figure of error against ΔX, one panel per field; ``runs`` maps a label (e.g. the
+    method) to its list of error dicts (one per ΔX). Dashed lines: slopes 1 and 2."""
+    dxs = np.asarray(dxs, dtype=float)
+    fig, axes = plt.subplots(1, len(METRIC_FIELDS), figsize=(13, 3.6), constrained_layout=True)
+    for ax, fld in zip(axes, METRIC_FIELDS):
+        for (lab, errs), mk in zip(runs.items(), "osd^v"):
+            e = np.asarray([er[fld][district][metric] for er in errs])
+            q = observed_order(dxs, errs, metric)[fld][district]["order"]
+            ax.loglog(dxs, e, mk + "-", label=f"{lab}: q = {q:.2f}")
+        ref = np.asarray([er[fld][district][metric] for er in next(iter(runs.values()))])
+        if np.all(np.isfinite(ref)) and np.all(ref > 0):
+            for p, ls in ((1, ":"), (2, "--")):
+                ax.loglog(dxs, ref[0] * (dxs / dxs[0]) ** p, "k" + ls, lw=0.8,
+                          label=f"slope {p}")
+        ax.set_xticks(dxs, [f"{d:.3g}" for d in dxs], minor=False)
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.tick_params(axis="x", labelrotation=30, labelsize=7)
+        ax.set_xlabel("ΔX [m]")
+        ax.set_title(fld)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel(f"{metric} ({district})")
+    if title:
+        fig.suptitle(title)
+    if path:
+        fig.savefig(path, dpi=100)
+    return fig

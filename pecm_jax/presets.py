@@ -22,6 +22,8 @@ from __future__ import annotations
 import abc
 from typing import ClassVar, final
 
+from .errors import InputError
+
 __all__ = ["Preset", "PaperPreset", "AccuratePreset", "PRESETS", "get_preset", "describe_presets"]
 
 
@@ -55,7 +57,7 @@ class Preset(abc.ABC):
         clash = sorted(k for k in set(options) & set(self.options) if options[k] != self.options[k])
         if clash:
             k = clash[0]
-            raise ValueError(f"preset {self.name!r} sets option {k}={self.options[k]!r}; "
+            raise InputError(f"preset {self.name!r} sets option {k}={self.options[k]!r}; "
                              f"{where} also give {k}={options[k]!r}: drop one of them")
         return {**self.options, **options}, {**params_under, **self.params, **params_over}
 
@@ -118,7 +120,7 @@ def get_preset(name: str | Preset | None) -> Preset:
     if name is None:
         return PRESETS["paper"]
     if name not in PRESETS:
-        raise ValueError(f"unknown preset {name!r}; known presets: {', '.join(PRESETS)}")
+        raise InputError(f"unknown preset {name!r}; known presets: {', '.join(PRESETS)}")
     return PRESETS[name]
 
 

@@ -7,18 +7,25 @@ symmetric in p_i/ρ_i² + p_j/ρ_j².
 
 from __future__ import annotations
 
+import dataclasses
+from typing import final
+
 import jax.numpy as jnp
 
-from .engine import Scheme, Side
+from .schemes import Scheme, Side
 from .scheme import Options, Params, heat_flux_sph, pi_sph, rkpm_rate_terms
 
 __all__ = ["RKPM"]
 
 
+@final
+@dataclasses.dataclass(frozen=True)
 class RKPM(Scheme):
     """The RKPM term set: Π^SPH (11), H^SPH (12) and the rates (13)–(15)."""
 
-    weights = ("b",)
+    method = "rkpm"
+    terms = "paper"
+    weights: tuple = ("b",)
 
     def cloud_fields(self, f: dict, opts: Options, mats) -> dict:
         return {"prr": f["p"] / f["rho"] ** 2}

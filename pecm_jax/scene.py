@@ -21,6 +21,8 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
+from .errors import InputError, require_x64
+from .exact import solve
 from .integrate import Model
 from .kernels import get_kernel
 from .materials import EOS, EOS_KINDS, EOSParameterError, Material, eos_from_params
@@ -37,7 +39,7 @@ _SCHEME_KEYS = set(TABLE_III)
 _OPTION_KEYS = {f.name for f in dataclasses.fields(Options)} - {"method", "n_c"}
 
 
-class SceneError(ValueError):
+class SceneError(InputError):
     """A scene (file or Python) that cannot be built; the message names the file and key."""
 
 
@@ -145,7 +147,7 @@ class Scene:
             if k not in _SCHEME_KEYS:
                 raise SceneError(f"{w}: unknown scheme parameter {k!r}; known: {sorted(_SCHEME_KEYS)}")
         try:
-            Params.make(**dict(self.params))
+            Params.check(**dict(self.params))
         except ValueError as err:
             raise SceneError(f"{w}: {err}") from None
         for k in dict(self.options):
@@ -172,7 +174,6 @@ class Scene:
 
     def exact(self):
         """The exact Riemann solution of this scene (:func:`pecm_jax.exact.solve`)."""
-        from .exact import solve
         L, R = self.left, self.right
         return solve(L.material, L.rho, L.v, L.p, R.material, R.rho, R.v, R.p, x0=self.interface)
 
@@ -423,6 +424,8 @@ def build(scene: Scene, method: str = "pecm", *, dx: float | None = None,
         raise SceneError(f"unknown method {method!r}; choose 'pecm' or 'rkpm'")
     if precision not in ("f64", "f32"):
         raise SceneError(f"precision must be 'f64' or 'f32', got {precision!r}")
+    if precision == "f64":
+        require_x64("precision='f64' (the default)")
     if k_half is not None and (isinstance(k_half, bool) or not isinstance(k_half, int)
                                or k_half < 1):
         raise SceneError(f"k_half must be an integer >= 1 (neighbour window half-width), "
@@ -468,15 +471,12 @@ def build(scene: Scene, method: str = "pecm", *, dx: float | None = None,
         if min(n_l, n_r) < scene.min_clouds:
             raise SceneError(f"scene {scene.name!r}: too few clouds per district ({n_l} left, "
                              f"{n_r} right; need >= {scene.min_clouds}): make dx smaller")
-        try:
-            sol = scene.exact()
-            need_l = max(0.0, (L.v - sol.min_speed()) * scene.t_end) + 2.0 * h0l
-            need_r = max(0.0, (sol.max_speed() - R.v) * scene.t_end) + 2.0 * h0r
-            if need_l > n_l * dxl or need_r > n_r * dxr:
-                warnings.warn(f"scene {scene.name!r}: a wave reaches the boundary ghosts before "
-                              f"t_end = {scene.t_end} (needs {need_l:.4g} left, {need_r:.4g} right)")
-        except ImportError:  # pragma: no cover
-            pass
+        sol = scene.exact()
+        need_l = max(0.0, (L.v - sol.min_speed()) * scene.t_end) + 2.0 * h0l
+        need_r = max(0.0, (sol.max_speed() - R.v) * scene.t_end) + 2.0 * h0r
+        if need_l > n_l * dxl or need_r > n_r * dxr:
+            warnings.warn(f"scene {scene.name!r}: a wave reaches the boundary ghosts before "
+                          f"t_end = {scene.t_end} (needs {need_l:.4g} left, {need_r:.4g} right)")
     opts = Options(method=method, n_c=scene.n_c, **dict(scene.options))
     kernel = get_kernel(opts.kernel)
     # ghosts: enough clouds beyond each end to fill one kernel support of the edge cloud

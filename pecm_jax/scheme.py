@@ -14,11 +14,13 @@ pair means h_ij, c_ij, ρ_ij, ζ_ij, and ρ̂_ij = ρ_iρ_j/(ρ_i + ρ_j).
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .errors import InputError
 from .kernels import get_kernel
 from .state import Clouds, MaterialTable
 
@@ -41,20 +43,28 @@ class Params(eqx.Module):
     theta: Float[Array, ""]
     tau: Float[Array, ""]
 
-    @classmethod
-    def make(cls, dtype=jnp.float64, **overrides) -> "Params":
+    @staticmethod
+    def check(**overrides) -> dict:
+        """Table III with ``overrides`` (None: keep Table III's), every value checked: a known
+        name, finite, τ in (0, 1], the others ≥ 0 (δ may be negative). Returns name → float."""
         unknown = set(overrides) - set(TABLE_III)
         if unknown:
-            raise ValueError(f"unknown scheme parameter(s) {sorted(unknown)}; known: {sorted(TABLE_III)}")
+            raise InputError(f"unknown scheme parameter(s) {sorted(unknown)}; known: {sorted(TABLE_III)}")
         vals = {**TABLE_III, **{k: v for k, v in overrides.items() if v is not None}}
         for k, v in vals.items():
-            v = float(v)
-            if not jnp.isfinite(v):
-                raise ValueError(f"scheme parameter {k} must be finite, got {v}")
+            v = vals[k] = float(v)
+            if not math.isfinite(v):
+                raise InputError(f"scheme parameter {k} must be finite, got {v}")
             if k == "tau" and not (0.0 < v <= 1.0):
-                raise ValueError(f"tau must be in (0, 1], got {v}")
+                raise InputError(f"tau must be in (0, 1], got {v}")
             if k != "delta" and v < 0.0:
-                raise ValueError(f"scheme parameter {k} must be >= 0, got {v}")
+                raise InputError(f"scheme parameter {k} must be >= 0, got {v}")
+        return vals
+
+    @classmethod
+    def make(cls, dtype=jnp.float64, **overrides) -> "Params":
+        """The parameters (:meth:`check`-ed) as arrays of ``dtype``."""
+        vals = cls.check(**overrides)
         return cls(**{k: jnp.asarray(vals[k], dtype=dtype) for k in TABLE_III})
 
     def astype(self, dtype) -> "Params":
@@ -135,17 +145,17 @@ class Options:
                        reconstruct=("off", "van_leer", "superbee"), terms=("paper", "godunov"))
         for k, allowed in choices.items():
             if getattr(self, k) not in allowed:
-                raise ValueError(f"option {k} must be one of {allowed}, got {getattr(self, k)!r}")
+                raise InputError(f"option {k} must be one of {allowed}, got {getattr(self, k)!r}")
         if self.reconstruct == "superbee" and self.terms != "godunov":
-            raise ValueError("option reconstruct='superbee' is a slope limiter of "
+            raise InputError("option reconstruct='superbee' is a slope limiter of "
                              "terms='godunov' (the accurate preset); the paper's terms "
                              "reconstruct with 'van_leer' or 'off'")
         get_kernel(self.kernel)
         if self.terms != "paper" and self.method != "pecm":
-            raise ValueError(f"option terms={self.terms!r} is a PECM term set; method "
+            raise InputError(f"option terms={self.terms!r} is a PECM term set; method "
                              f"{self.method!r} takes terms='paper'")
         if not (self.heat_gate_tol >= 0.0):
-            raise ValueError(f"heat_gate_tol must be >= 0, got {self.heat_gate_tol}")
+            raise InputError(f"heat_gate_tol must be >= 0, got {self.heat_gate_tol}")
 
 
 class PairGeometry(eqx.Module):
@@ -190,6 +200,18 @@ def correction_coefficients(mom, n_c: int):
     ok = det > 1e-10 * jnp.maximum(m0 * m2, jnp.finfo(det.dtype).tiny)
     det_safe = jnp.where(ok, det, 1.0)
     return jnp.where(ok, m2 / det_safe, a0_shepard), jnp.where(ok, -m1 / det_safe, 0.0)
+
+
+def singular_moments(mom, n_c: int):
+    """Where the n_c = 1 moment matrix of eqs. (9)–(10) / (17)–(18) is singular (its
+    determinant below 1e-10 of m0·m2: fewer than two distinct neighbours), so that
+    :func:`correction_coefficients` falls back to n_c = 0 there; all False for n_c = 0."""
+    m0 = mom[0]
+    if n_c == 0:
+        return jnp.zeros(m0.shape, bool)
+    m1, m2 = mom[1], mom[2]
+    det = m0 * m2 - m1**2
+    return ~(det > 1e-10 * jnp.maximum(m0 * m2, jnp.finfo(det.dtype).tiny))
 
 
 def corrected_gradient(a0, a1, geo: PairGeometry, n_c: int):
@@ -351,6 +373,9 @@ class Rates(eqx.Module):
     h: Array
     E: Array | None = None
     V: Array | None = None
+    #: the real clouds whose n_c = 1 moment matrix was singular, so that their correction fell
+    #: back to n_c = 0 (:func:`singular_moments`; an int32 count, 0 for n_c = 0)
+    fallback: Array | None = None
 
 
 def eos(clouds: Clouds, mats: MaterialTable):

@@ -32,6 +32,7 @@ import numpy as np
 
 from .materials import Material
 from .scene import District, Scene, SceneError, Setup, build
+import equinox as eqx
 
 __all__ = ["SimpleWave", "SMOOTH_SCENES", "get_smooth", "is_smooth"]
 
@@ -156,7 +157,6 @@ class SimpleWave:
         dxv = setup.scene.dx
         dtype = c.x.dtype
         sel = lambda new, old: jnp.asarray(np.where(real, new, np.asarray(old)), dtype)
-        import equinox as eqx
         clouds = eqx.tree_at(lambda cl: (cl.v, cl.rho, cl.e, cl.m), c,
                              (sel(f["v"], c.v), sel(f["rho"], c.rho), sel(f["e"], c.e),
                               sel(f["rho"] * dxv, c.m)))

@@ -56,6 +56,7 @@ import warnings
 
 import numpy as np
 
+from .errors import InputError
 from .integrate import init_carry
 from .materials import Material
 from .metrics import errors_against
@@ -63,6 +64,8 @@ from .progress import bar as progress_bar
 from .scene import District, Scene, build
 from .scheme import eos
 from .status import Code
+from .driver import drive, final_report, initial_capacity
+from .driver import estimate_steps
 
 __all__ = ["Case", "DENSITY_RATIOS", "PRESSURE_RATIOS", "VELOCITY_JUMPS", "MATERIALS",
            "METHODS", "BOUND", "CLASSES", "matrix", "scene_of", "run_one", "run_setup",
@@ -106,7 +109,7 @@ def _materials(kind: str):
     if kind == "stiffened":
         return (Material(gamma=5.0, c0sq=2.5e7, rho0=RHO_HEAVY, no_tension=True, name="metal"),
                 Material(gamma=1.5, name="gas"))
-    raise ValueError(f"stress material must be one of {MATERIALS}, got {kind!r}")
+    raise InputError(f"stress material must be one of {MATERIALS}, got {kind!r}")
 
 
 def scene_of(case: Case, n_per_district: int = 100, reach: float = 0.5,
@@ -219,7 +222,6 @@ def run_one(setup, max_steps: int, chunk_steps: int = 100, block: int = 25,
     With the diagnostics off (``setup.model.check`` False) a chunk that ends in a
     :func:`silent_state` ends the run there (nothing would refuse it; a NaN time never reaches
     t_end). Returns (clouds, t, steps, status report)."""
-    from .driver import drive, final_report, initial_capacity
     model = initial_capacity(setup.model, setup.clouds)
     halt = None if model.check else (lambda c: silent_state(c.clouds, float(c.t)))
     d = drive(init_carry(setup.clouds), model, setup.params, limit=max_steps,
@@ -240,7 +242,6 @@ def run_setup(case: Case, setup, *, step_factor: int = 20, bound: float = BOUND,
     """Run the built ``setup`` of ``case`` (:func:`run_one`) and classify it (:class:`Outcome`).
     A run that has not reached t_end after ``step_factor`` × its initial-step estimate is
     stopped (step limit)."""
-    from .driver import estimate_steps
     cap = step_factor * estimate_steps(setup) + 100
     tc = time.perf_counter()
     clouds, t, steps, rep = run_one(setup, cap, chunk_steps=chunk_steps,

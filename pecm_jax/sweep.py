@@ -31,9 +31,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .errors import InputError
 from .integrate import init_carry
 from .progress import BY_FRACTION
 from .progress import bar as progress_bar
+from .cache import signature
 from .distributed import mesh_sharding, put
 from .driver import Result, drive, estimate_steps, fetch, final_report, initial_capacity
 
@@ -74,30 +76,37 @@ class SweepResult:
 
 
 def program_key(setup) -> tuple:
-    """What members of one vmapped program must share: the scheme options, ``check``, the
-    precision and the size of the material table."""
-    return (setup.model.opts, setup.model.check, jnp.dtype(setup.dtype).name,
-            setup.model.mats.gamma.shape)
+    """What members of one vmapped program must share: every static field of the model but
+    its neighbour capacity (which the batch shares: the largest), i.e. the scheme options, the
+    scheme and its flags, ``check``, the pair loops and stages; the precision; and the
+    material table's structure and size."""
+    m = setup.model
+    static = tuple((f.name, getattr(m, f.name)) for f in dataclasses.fields(m)
+                   if f.metadata.get("static") and f.name not in ("k_half", "n_extra"))
+    return static + (("dtype", jnp.dtype(setup.dtype).name),
+                     ("materials", signature(m.mats)))
 
 
 def _describe_key(key) -> str:
-    opts, check, dtype, shape = key
-    return f"{opts.method}, {dtype}, check={check}, {shape[0]} materials, {opts}"
+    d = dict(key)
+    opts = d["opts"]
+    return (f"{opts.method}, {d['dtype']}, check={d['check']}, "
+            f"{d['materials'][1][0][0][0]} materials, {opts}")
 
 
 def _check_compatible(setups):
     s0 = setups[0]
     for i, s in enumerate(setups[1:], 1):
         if s.model.opts != s0.model.opts:
-            raise ValueError(f"sweep: member {i} has scheme options {s.model.opts}, member 0 "
+            raise InputError(f"sweep: member {i} has scheme options {s.model.opts}, member 0 "
                              f"{s0.model.opts}; a batch shares its (static) options")
         if s.model.check != s0.model.check:
-            raise ValueError("sweep: members differ in check= (runtime diagnostics)")
+            raise InputError("sweep: members differ in check= (runtime diagnostics)")
         if s.dtype != s0.dtype:
-            raise ValueError(f"sweep: member {i} is {jnp.dtype(s.dtype).name}, member 0 "
+            raise InputError(f"sweep: member {i} is {jnp.dtype(s.dtype).name}, member 0 "
                              f"{jnp.dtype(s0.dtype).name}; a batch has one precision")
         if s.model.mats.gamma.shape != s0.model.mats.gamma.shape:
-            raise ValueError("sweep: members have material tables of different sizes")
+            raise InputError("sweep: members have material tables of different sizes")
 
 
 def stack_setups(setups, pad_to: int | None = None, k_half: int | None = None,
@@ -108,12 +117,12 @@ def stack_setups(setups, pad_to: int | None = None, k_half: int | None = None,
     initial state (with ``allocate``; else the largest ``model.n_extra``)."""
     setups = list(setups)
     if not setups:
-        raise ValueError("sweep: no members")
+        raise InputError("sweep: no members")
     _check_compatible(setups)
     n = max(s.clouds.n for s in setups)
     if pad_to is not None:
         if pad_to < n:
-            raise ValueError(f"sweep: pad_to={pad_to} is smaller than the largest member ({n})")
+            raise InputError(f"sweep: pad_to={pad_to} is smaller than the largest member ({n})")
         n = pad_to
     kh = k_half if k_half is not None else max(s.model.k_half for s in setups)
     clouds = [s.clouds.pad_to(n) for s in setups]
@@ -157,7 +166,7 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
     setups = list(setups)
     nm = len(setups)
     if nm == 0:
-        raise ValueError("sweep: no members")
+        raise InputError("sweep: no members")
     groups: dict = {}
     for i, s in enumerate(setups):
         groups.setdefault(program_key(s), []).append(i)
@@ -185,12 +194,12 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
     if shard is None:
         shard = n_dev_avail > 1
     if not shard and jax.process_count() > 1:
-        raise ValueError("sweep: shard=False in a multi-process run (jax.distributed); every "
+        raise InputError("sweep: shard=False in a multi-process run (jax.distributed); every "
                          "process must take part in the sharded batch")
     if layout not in ("auto", "vmap", "sequence"):
-        raise ValueError(f"layout must be 'auto', 'vmap' or 'sequence', got {layout!r}")
+        raise InputError(f"layout must be 'auto', 'vmap' or 'sequence', got {layout!r}")
     if layout == "sequence" and shard:
-        raise ValueError("sweep: layout='sequence' runs on one device; use shard=False")
+        raise InputError("sweep: layout='sequence' runs on one device; use shard=False")
     est = [estimate_steps(s) for s in setups]
     if layout == "auto":
         alike = len({s.clouds.n for s in setups}) == 1 and max(est) <= 1.25 * min(est)
@@ -229,7 +238,9 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
             s.model, k_half=model.k_half, n_extra=model.n_extra))
         results.append(Result(setup=msetup, clouds=cl, t=ti, steps=si, status=rep,
                               wall_time=wall, compile_time=compile_time, k_half=model.k_half,
-                              n_extra=model.n_extra, reallocations=realloc))
+                              n_extra=model.n_extra, reallocations=realloc,
+                              fallback_steps=int(host.fallback_steps[i]),
+                              fallback_max=int(host.fallback_max[i])))
     return SweepResult(results=results, wall_time=wall, compile_time=compile_time,
                        steps_run=d.steps_run, n_devices=n_dev, k_half=model.k_half,
                        reallocations=realloc, groups=[list(range(nm))])
@@ -257,7 +268,8 @@ def _sequence(setups, *, limit, chunk_steps, block, progress, max_reallocations,
         results.append(Result(setup=dataclasses.replace(s, model=m), clouds=cl, t=t,
                               steps=steps, status=rep, wall_time=d.wall_time,
                               compile_time=d.compile_time, k_half=m.k_half, n_extra=m.n_extra,
-                              reallocations=d.reallocations))
+                              reallocations=d.reallocations, fallback_steps=int(c.fallback_steps),
+                              fallback_max=int(c.fallback_max)))
     return SweepResult(results=results, wall_time=d.wall_time, compile_time=d.compile_time,
                        steps_run=d.steps_run, n_devices=1, k_half=max(m.k_half for m in d.model),
                        reallocations=d.reallocations, groups=[list(range(len(setups)))],

@@ -13,7 +13,8 @@ The modules, one concern each:
   (:data:`CASES`, :data:`DEFAULT_CASES`, :data:`PAPER_MODELS`, :class:`Case`);
 - :mod:`~pecm_jax.paper.running`: setups, runs, errors, interface diagnostics and
   :func:`reproduce`;
-- :mod:`~pecm_jax.paper.reporting`: the error, summary, convergence and pinned tables;
+- :mod:`~pecm_jax.paper.reporting`: the error, summary and convergence tables;
+- :mod:`~pecm_jax.paper.pinned`: the pinned error tables the tests hold the scheme to;
 - :mod:`~pecm_jax.paper.figures`: :func:`plot_case`;
 - :mod:`~pecm_jax.paper.animation`: :func:`animate_case`, :func:`animation_suffix`.
 """
@@ -28,9 +29,10 @@ from .animation import animate_case, animation_suffix
 from .cases import CASES, DEFAULT_CASES, PAPER_MODELS, Case
 from .cases import CASE_SETTINGS, MATERIAL_CASES, REFERENCE_DX, derive_cases  # noqa: F401
 from .figures import plot_case
-from .reporting import (PINNED_DX, convergence_markdown, error_rows, errors_markdown,
-                        pinned_table, summary_markdown, summary_rows, write_pinned_table)
-from .reporting import PINNED_COMMAND, TARGET_L1  # noqa: F401
+from .pinned import PINNED_COMMAND, PINNED_DX, pinned_table, write_pinned_table  # noqa: F401
+from .reporting import (convergence_markdown, error_rows, errors_markdown, summary_markdown,
+                        summary_rows)
+from .reporting import TARGET_L1  # noqa: F401
 from .running import (CaseRun, Reproduction, case_setup, interface_diagnostics,
                       max_relative_error, reproduce, run_case)
 from .running import fixed_domain, status_text  # noqa: F401

@@ -10,10 +10,15 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import matplotlib.pyplot as plt
+from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
 import numpy as np
 
 from ..plotting import DISTRICT_COLORS, METHOD_MARKERS, log_scale
 from ..plotting import PANEL_FIELDS as FIELDS
+from ..scheme import eos
+import equinox as eqx
+import jax.numpy as jnp
 
 __all__ = ["animate_case", "animation_suffix"]
 
@@ -33,13 +38,6 @@ def animate_case(case_runs, path, *, fps: int = 8, dpi: int = 60, max_frames: in
 
     The format follows ``path``'s suffix: ``.gif`` is written with Pillow, ``.mp4`` with ffmpeg
     (a ``ValueError`` where ffmpeg is not on the PATH)."""
-    import matplotlib
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-    from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
-    from ..scheme import eos
-    import equinox as eqx
-    import jax.numpy as jnp
 
     path = Path(path)
     if path.suffix not in (".gif", ".mp4"):

@@ -19,6 +19,9 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..errors import InputError
+from .. import scene as scene_mod
+
 __all__ = ["Case", "CASES", "CASE_SETTINGS", "DEFAULT_CASES", "PAPER_MODELS", "MATERIAL_CASES",
            "REFERENCE_DX", "derive_cases"]
 
@@ -88,7 +91,6 @@ def derive_cases(scene_dir=None, settings: dict | None = None) -> dict[str, Case
     under ``settings`` (default :data:`CASE_SETTINGS`): a case per setting whose scene file is
     there, then a case per other scene file (dx rule ``'scaled'``, title the scene's
     description). A case refers to a scene of the shipped folder by name, to another by path."""
-    from .. import scene as scene_mod
     shipped = Path(scene_mod.SCENE_DIR).resolve()
     scene_dir = shipped if scene_dir is None else Path(scene_dir).resolve()
     settings = CASE_SETTINGS if settings is None else settings
@@ -104,7 +106,7 @@ def derive_cases(scene_dir=None, settings: dict | None = None) -> dict[str, Case
         if stem not in files:
             continue
         if kw.get("dx_rule", "paper") not in DX_RULES:
-            raise ValueError(f"case {name!r}: dx_rule must be one of {DX_RULES}, "
+            raise InputError(f"case {name!r}: dx_rule must be one of {DX_RULES}, "
                              f"got {kw['dx_rule']!r}")
         kw["title"] = kw.get("title") or _description(files[stem]) or name
         cases[name] = Case(name, ref(stem), **kw)

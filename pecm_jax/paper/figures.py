@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import textwrap
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 from ..plotting import DISTRICT_COLORS, METHOD_MARKERS, log_scale
@@ -47,9 +48,6 @@ def plot_case(case_runs, path=None, *, dpi: int = 80, n_exact: int = 1500, title
     """One figure for one case: rows ρ, v, p, e; one column per method (e.g. PECM | RKPM). The
     exact solution is the black line; clouds are coloured by district. A run that stopped is
     drawn in its last good state and its column title says so. Returns the figure."""
-    import matplotlib
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
 
     runs = [cr for cr in case_runs if cr.result is not None]
     ncol = max(1, len(runs))

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import csv
 import json
-from pathlib import Path
 
 import numpy as np
 
@@ -18,13 +17,9 @@ from ..tables import markdown
 from .cases import PAPER_MODELS
 
 __all__ = ["error_rows", "errors_markdown", "summary_rows", "summary_markdown",
-           "convergence_markdown", "pinned_table", "write_pinned_table", "PINNED_DX",
-           "PINNED_COMMAND", "TARGET_L1"]
+           "convergence_markdown", "TARGET_L1"]
 
 TARGET_L1 = 0.02
-PINNED_DX = 2.0e-3         # the resolution of the pinned error tables (tests/data/)
-PINNED_COMMAND = ("python -c \"from pecm_jax.paper import write_pinned_table; "
-                  "write_pinned_table('tests/data/paper_errors_2mm.json')\"")
 
 
 def _status_dict(st: dict) -> dict:
@@ -126,7 +121,8 @@ def summary_rows(runs) -> list[dict]:
                        t_end=float(s.scene.t_end))
         if r is not None:
             row.update(t=r.t, steps=r.steps, wall_time=r.wall_time, compile_time=r.compile_time,
-                       k_half=r.k_half, ok=r.ok)
+                       k_half=r.k_half, ok=r.ok, n_c_fallback_steps=r.fallback_steps,
+                       n_c_fallback_max=r.fallback_max)
         row["status"] = cr.status_text
         if r is not None:
             row["status_detail"] = json.dumps(_status_dict(r.status))
@@ -151,17 +147,20 @@ def summary_markdown(runs) -> str:
     rows = []
     for row in summary_rows(runs):
         if "n_left" not in row:
-            rows.append([row["case"], row["method"].upper()] + ["–"] * 7 + [row["status"]])
+            rows.append([row["case"], row["method"].upper()] + ["–"] * 8 + [row["status"]])
             continue
+        fb = row.get("n_c_fallback_steps", 0)
+        fallback = f"{fb} ({row.get('n_c_fallback_max', 0)})" if fb else "0"
         rows.append([row["case"], row["method"].upper(), f"{1e3 * row['dx']:.4g}",
                      f"{row['n_left']}+{row['n_right']}",
                      f"[{1e3 * row['x_min']:.4g}, {1e3 * row['x_max']:.4g}]",
                      row.get("steps", "–"), _g(row.get("t"), ".4g"),
                      _g(row.get("wall_time"), ".2f"), _g(row.get("compile_time"), ".1f"),
-                     row["status"]])
+                     fallback, row["status"]])
     runs_table = markdown(rows, ["case", "method", "ΔX [mm]", "clouds (L+R)", "domain [mm]",
-                                 "steps", "t [s]", "wall [s]", "compile [s]", "status"],
-                          "llrrlrrrrl")
+                                 "steps", "t [s]", "wall [s]", "compile [s]",
+                                 "n_c fallback steps (most clouds)", "status"],
+                          "llrrlrrrrrl")
     pc = lambda v: "–" if v is None or not np.isfinite(v) else f"{100 * v:+.2f} %"
     rows = []
     for row in summary_rows(runs):
@@ -221,31 +220,3 @@ def convergence_markdown(csv_a, csv_b, method: str = "pecm") -> str:
     headers = ["case", "district"] + [f"L1 {FIELD_SYMBOL[k]} [%]: a → b (ratio; ratio of L1/max)"
                                       for k, _ in FIELDS]
     return markdown(rows, headers, "llrrrr") + "\n"
-
-
-def pinned_table(dx: float = PINNED_DX, models=PAPER_MODELS, methods=("pecm", "rkpm")) -> dict:
-    """The error tables of ``models`` × ``methods`` at paper spacing ``dx`` as a JSON-able dict:
-    for each run its status (``ok``, ``steps``, the status text) and the normalised L1 of ρ, v,
-    p, e per district (the cells of :func:`errors_markdown`, as fractions, not percent).
-
-    ``tests/test_paper_pinned.py`` holds the scheme to the table stored in
-    ``tests/data/paper_errors_2mm.json``; :func:`write_pinned_table` regenerates it."""
-    import jax
-    from .running import run_case       # running imports this module
-    runs = [run_case(name, method, dx, progress=False) for name in models for method in methods]
-    out = {"dx": dx, "jax": jax.__version__, "command": PINNED_COMMAND, "runs": []}
-    for cr in runs:
-        if cr.failure:
-            raise RuntimeError(f"{cr.case.name} / {cr.method}: {cr.failure}")
-        l1 = {k: {d: cr.errors[k][d]["L1_norm"] for d in ("d0", "d1")} for k, _ in FIELDS}
-        out["runs"].append({"case": cr.case.name, "method": cr.method, "ok": cr.ok,
-                            "steps": cr.result.steps, "status": cr.status_text, "L1_norm": l1})
-    return out
-
-
-def write_pinned_table(path, dx: float = PINNED_DX, **kw) -> Path:
-    """Write :func:`pinned_table` to ``path`` (JSON); returns the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(pinned_table(dx, **kw), indent=1) + "\n")
-    return path

@@ -31,8 +31,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
+from ..errors import InputError
 from ..plotting import PANEL_FIELDS as FIELDS
 from ..progress import bar as progress_bar
 from ..progress import write
@@ -42,6 +44,11 @@ from .animation import animate_case, animation_suffix
 from .cases import CASES, DEFAULT_CASES, REFERENCE_DX, Case
 from .figures import plot_case
 from .reporting import errors_markdown, error_rows, summary_markdown, summary_rows
+from ..scene import build, load_scene
+from ..presets import get_preset
+from ..metrics import errors_against
+from ..driver import estimate_steps, run
+from ..io import _checked_options, _checked_params
 
 __all__ = ["CaseRun", "Reproduction", "reproduce", "case_setup", "run_case", "status_text",
            "fixed_domain", "interface_diagnostics", "max_relative_error"]
@@ -100,7 +107,6 @@ def case_setup(case: Case | str, method: str, dx: float = REFERENCE_DX, params: 
                precision: str = "f64", options: dict | None = None, preset: str | None = None):
     """Build the :class:`~pecm_jax.scene.Setup` of ``case`` with ``method`` at paper spacing ``dx``
     (``preset``: :mod:`pecm_jax.presets`; it applies to PECM, RKPM keeps the baseline)."""
-    from ..scene import build, load_scene
     case = CASES[case] if isinstance(case, str) else case
     scene = load_scene(case.scene)
     if scene.name != case.name:       # sod720; a scene file named otherwise inside
@@ -108,7 +114,6 @@ def case_setup(case: Case | str, method: str, dx: float = REFERENCE_DX, params: 
     spacing = case.spacing(scene, dx)
     if scene.domain is None:
         scene = scene.replace(domain=fixed_domain(scene, spacing, case.spacing(scene, REFERENCE_DX)))
-    from ..presets import get_preset
     if preset is not None and method not in get_preset(preset).methods:
         preset = None
     return build(scene, method, dx=spacing, params=params, precision=precision, options=options,
@@ -123,7 +128,6 @@ def fixed_domain(scene, spacing: float, reference_spacing: float) -> tuple[float
     the normalised L1 divides by the district length, and an error of fixed width (a smeared
     shock) would then look larger on a finer run. On one domain for every ΔX ≤ 1 mm the
     normalised errors of two resolutions compare like for like."""
-    from ..scene import build
     exts = [build(scene, "pecm", dx=d, pad_multiple=1).extent for d in (spacing, reference_spacing)]
     lo = min(e[0] for e in exts)
     hi = max(e[1] for e in exts)
@@ -207,7 +211,6 @@ def interface_diagnostics(result) -> dict:
 
 
 def _errors(result) -> dict:
-    from ..metrics import errors_against
     f = result.fields()
     err = errors_against(result.setup.scene.exact(), result.t, f["x"], f["rho"], f["v"], f["p"],
                          f["e"], f["m"] / f["rho"], f["district"], f["active"])
@@ -226,7 +229,6 @@ def run_case(case: Case | str, method: str, dx: float = REFERENCE_DX, *, params:
 
     When a run stops, :func:`pecm_jax.driver.run` returns the state just before the refused step.
     """
-    from ..driver import estimate_steps, run
     case = CASES[case] if isinstance(case, str) else case
     cr = CaseRun(case=case, method=method, dx=dx)
     try:
@@ -268,9 +270,6 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
     Never raises for a run that breaks down or fails; see the tables. Returns a
     :class:`Reproduction`.
     """
-    import matplotlib
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
 
     if isinstance(methods, str):
         methods = tuple(m for m in methods.split(",") if m)
@@ -278,16 +277,14 @@ def reproduce(dx: float = REFERENCE_DX, out_dir="results", methods=("pecm", "rkp
         models = tuple(m for m in models.split(",") if m)
     unknown = [m for m in models if m not in CASES]
     if unknown:
-        raise ValueError(f"unknown case(s) {unknown}; known: {list(CASES)}")
+        raise InputError(f"unknown case(s) {unknown}; known: {list(CASES)}")
     bad = [m for m in methods if m not in ("pecm", "rkpm")]
     if bad:
-        raise ValueError(f"unknown method(s) {bad}; choose from pecm, rkpm")
+        raise InputError(f"unknown method(s) {bad}; choose from pecm, rkpm")
     # refuse bad parameters and options before any run (a run's own failure never stops the
     # command, so they would otherwise show only as a failure of every run)
-    from ..io import _checked_options, _checked_params
     params = _checked_params(params, "params") if params else params
     options = _checked_options(options, "options") if options else options
-    from ..presets import get_preset
     # an unknown preset lists the known ones, a clash with the options names both: before any run
     get_preset(preset).resolve("pecm", options or {}, {}, {}, where="--options")
     out = Path(out_dir)

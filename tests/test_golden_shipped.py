@@ -1,0 +1,86 @@
+"""What ships is held to its golden outputs: every case of ``pecm-jax paper`` with the paper's
+PECM, RKPM and the accurate preset, built and run exactly as they ship
+(``tests/golden/make_shipped.py``: :func:`pecm_jax.paper.case_setup` and :func:`pecm_jax.run`,
+the scenes' own floors and numerics, the preset's superbee limiter and n_c = 1).
+
+- ``small`` (default tier): ΔX = 4 mm, every case whose spacing follows ΔX; ``full`` (slow
+  tier): the paper's ΔX = 1 mm, every case.
+- Each ``.npz`` has a manifest beside it (the commit of the code that wrote it, the command, the
+  versions): the file must hash to the manifest's sha256, so a golden file cannot change
+  without its manifest saying which code wrote it.
+- Each case must end with the same status and step count, and every field within
+  :data:`TOL` relative (max |got − golden| / max |golden| over the clouds): round-off only.
+  Noh amplifies round-off (the accurate preset's Noh, its initial energy perturbed by 1e-15
+  relative, ends 7.4e-11 from its own output; docs/performance.md), so its cases get 1e-9.
+"""
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+HERE = Path(__file__).parent / "golden"
+sys.path.insert(0, str(HERE))
+import make_shipped  # noqa: E402
+
+TOL = 1e-12
+TOL_NOH = 1e-9
+
+
+def _load(tier):
+    path = HERE / f"golden_shipped_{tier}.npz"
+    manifest = json.loads(path.with_suffix(".manifest.json").read_text())
+    return path, manifest, np.load(path)
+
+
+def _tol(key):
+    return TOL_NOH if key.startswith("noh/") else TOL
+
+
+@pytest.mark.parametrize("tier", ["small", "full"])
+def test_golden_files_match_their_manifests(tier):
+    """sha256 of each golden file = its manifest's; the manifest names the commit, the command
+    and the versions, and lists exactly the cases the generator makes."""
+    path, manifest, data = _load(tier)
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == manifest["sha256"], (
+        f"{path.name} does not hash to its manifest: rewrite both with {manifest['command']}")
+    assert len(manifest["commit"]) == 40 and manifest["command"].endswith(f"--tier {tier}")
+    assert manifest["jax"] and manifest["numpy"]
+    keys = [c[0] for c in make_shipped.cases(tier)]
+    assert sorted(manifest["cases"]) == sorted(keys)
+    assert {k.rsplit(":", 1)[0] for k in data.files} == set(keys)
+
+
+def _check(key, got, golden, res):
+    assert int(got["code"]) == int(golden[f"{key}:code"]), (key, res.status)
+    assert int(got["steps"]) == int(golden[f"{key}:steps"]), key
+    worst = 0.0
+    for k in make_shipped.FIELDS:
+        want = golden[f"{key}:{k}"]
+        assert got[k].shape == want.shape, (key, k)
+        worst = max(worst, float(np.max(np.abs(got[k] - want)) / np.max(np.abs(want))))
+    assert worst <= _tol(key), f"{key}: {worst:.3e} relative (tolerance {_tol(key):.0e})"
+    return worst
+
+
+SMALL = list(make_shipped.cases("small"))
+FULL = list(make_shipped.cases("full"))
+
+
+@pytest.mark.parametrize("case", SMALL, ids=[c[0] for c in SMALL])
+def test_shipped_schemes_reproduce_their_golden_outputs_small(case):
+    key, name, method, preset, dx = case
+    _, _, golden = _load("small")
+    got, res = make_shipped.run_case(name, method, preset, dx)
+    _check(key, got, golden, res)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", FULL, ids=[c[0] for c in FULL])
+def test_shipped_schemes_reproduce_their_golden_outputs_full(case):
+    key, name, method, preset, dx = case
+    _, _, golden = _load("full")
+    got, res = make_shipped.run_case(name, method, preset, dx)
+    _check(key, got, golden, res)
