@@ -6,7 +6,7 @@ Two things a run usually wants are one call each, made by the program that owns 
 
 - float64, the default precision of every setup: ``jax.config.update("jax_enable_x64", True)``
   before building; a float64 setup asked for while it is off is a clear error
-  (:func:`pecm_jax.errors.require_x64`); float32 is chosen per run with ``precision='f32'``;
+  (:func:`pecm_jax.exceptions.require_x64`); float32 is chosen per run with ``precision='f32'``;
 - the persistent compilation cache: :func:`enable_compilation_cache` (:mod:`pecm_jax.cache`).
 
 The names below are what a user calls. The engine's internals (``step``, ``Pairs``,
@@ -19,7 +19,7 @@ from .cache import clear_compilation_cache, compilation_cache_info, enable_compi
 from .calibrate import CalibrationResult, TrainScene, load_params, save_params
 from .driver import Result, SimulationError, describe, estimate_steps, run
 from .engine import rates
-from .errors import InputError
+from .exceptions import InputError
 from .exact import ExactSolverError, RiemannSolution, solve
 from .integrate import simulate
 from .io import save_result

@@ -159,6 +159,7 @@ def enable_compilation_cache(path=None, *, max_size: int | None = None,
                       "Set PECM_JAX_CACHE_DIR to a writable directory, or to 'off'.",
                       RuntimeWarning, stacklevel=2)
         return None
+    _add_access_times(where)
     if jax.config.jax_compilation_cache_dir != str(where):
         # JAX opens its cache once, at the first compile that consults it: another directory
         # takes effect only after a reset
@@ -168,6 +169,19 @@ def enable_compilation_cache(path=None, *, max_size: int | None = None,
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     jax.config.update("jax_compilation_cache_max_size", size)
     return where
+
+
+def _add_access_times(where: Path) -> None:
+    """Give every entry written without a size bound (no ``-atime`` file beside it: by an
+    older pecm-jax, or by JAX without ``jax_compilation_cache_max_size``) the access time JAX's
+    eviction reads (its modification time), so that the bounded cache can evict it."""
+    for entry in _entries(where):
+        atime = entry.with_name(entry.name[:-len("-cache")] + "-atime")
+        if not atime.exists():
+            try:
+                atime.write_bytes(int(entry.stat().st_mtime_ns).to_bytes(8, "little"))
+            except OSError:
+                return
 
 
 def _entries(where: Path):

@@ -51,7 +51,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from .errors import InputError
+from .exceptions import InputError
 from .cache import Compiled, signature
 from .integrate import Model, simulate
 from .status import Code
@@ -272,13 +272,13 @@ def compile_value_and_grad(prep: Prepared, logp: dict, *, smooth: float = 1e-4, 
     fn = jax.jit(jax.value_and_grad(lambda lp, c, m, b: _run_loss(lp, c, m, b, **kw),
                                     has_aux=True))
     clouds, model = prep.setup.clouds, prep.model
-    exe = _COMPILED.get(key, lambda: fn.lower(logp, clouds, model, base).compile())[0]
+    exe = PROGRAMS.get(key, lambda: fn.lower(logp, clouds, model, base).compile())[0]
     return lambda lp: exe(lp, clouds, model, base)
 
 
 # compiled value_and_grad programs by program_key: reused by every calibrate() call in this
 # process
-_COMPILED = Compiled()
+PROGRAMS = Compiled()
 
 
 def _with_params(prep: Prepared, logp: dict):

@@ -6,7 +6,7 @@ is the default precision) and the persistent compilation cache (:mod:`pecm_jax.c
 importing the package does not do.
 
 Exit codes: 0 done; 2 the user's input could not be used (a bad scene, argument, parameter or
-option file: :class:`pecm_jax.errors.InputError`, or a missing file), with a one-line message;
+option file: :class:`pecm_jax.exceptions.InputError`, or a missing file), with a one-line message;
 3 a ``run`` that stopped on a runtime diagnostic; 1 a ``paper`` case that raised, or any
 internal error, whose traceback is shown.
 """
@@ -26,7 +26,7 @@ from . import cache
 from .calibrate import DEFAULT_NAMES, OPTIONAL_NAMES, calibrate, save_params
 from .distributed import init_distributed
 from .driver import describe, run
-from .errors import InputError
+from .exceptions import InputError
 from .io import read_json_table, save_result
 from .metrics import errors_against
 from .order import member_errors, observed_order, order_table, resolution_setups

@@ -21,7 +21,7 @@ from __future__ import annotations
 import jax
 import numpy as np
 
-from .errors import InputError
+from .exceptions import InputError
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 __all__ = ["init_distributed", "mesh_sharding", "put"]

@@ -26,7 +26,7 @@ from typing import Any, Callable
 import jax
 import numpy as np
 
-from .errors import InputError
+from .exceptions import InputError
 from .cache import Compiled, signature
 from .integrate import advance, init_carry, stable_dt
 from .kernels import get_kernel
@@ -39,7 +39,7 @@ from .status import Code, describe, report, step_limit_report
 from jax.experimental import multihost_utils
 
 __all__ = ["run", "Result", "SimulationError", "estimate_steps", "advance_chunk", "batched_chunk", "sequence_chunk", "BATCH_AXIS", "LAYOUTS", "drive",
-           "Driven", "compiled", "fetch", "initial_capacity", "overflow_text",
+           "Driven", "compiled", "chunk_key", "PROGRAMS", "fetch", "initial_capacity", "overflow_text",
            "final_report", "status_report", "describe"]
 
 status_report = report
@@ -134,15 +134,25 @@ sequence_chunk = _sequence_chunk_fn()
 any sizes, each with its own capacity), one after another in one compiled program; returns
 the tuples of carries and of blocks run."""
 
-_COMPILED = Compiled()      # compiled chunks by input signature, kept for the process
+#: the compiled chunks by input signature (:func:`pecm_jax.cache.signature`), kept for the
+#: process
+PROGRAMS = Compiled()
+
+
+def chunk_key(fn, carry, model, params, **static) -> tuple:
+    """The key under which :func:`compiled` keeps ``fn`` compiled for these inputs: the
+    signature of carry, model and parameters (every static field of the model, its options
+    and scheme; every shape and dtype: :func:`pecm_jax.cache.signature`), the chunk function
+    and its static arguments. The chunk bakes in nothing else."""
+    return signature((carry, model, params), id(fn), *sorted(static.items()))
 
 
 def compiled(fn, carry, model, params, **static) -> tuple[Callable, float]:
     """``fn`` (:data:`advance_chunk` or :data:`batched_chunk`) compiled for these inputs and
     static arguments, and the seconds spent compiling it now (0 when this process compiled
     the same signature before)."""
-    key = signature((carry, model, params), id(fn), *sorted(static.items()))
-    return _COMPILED.get(key, lambda: fn.lower(carry, model, params, **static).compile())
+    key = chunk_key(fn, carry, model, params, **static)
+    return PROGRAMS.get(key, lambda: fn.lower(carry, model, params, **static).compile())
 
 
 def fetch(tree):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from .exceptions import InputError
 from .scheme import TABLE_III, Params
 from .scene import _OPTION_KEYS
 from .scheme import Options

@@ -12,7 +12,7 @@ import dataclasses
 
 import jax.numpy as jnp
 
-from .errors import InputError
+from .exceptions import InputError
 
 __all__ = ["Kernel", "CubicSpline", "WendlandC2", "KERNELS", "get_kernel"]
 

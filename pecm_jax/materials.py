@@ -57,7 +57,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .errors import InputError
+from .exceptions import InputError
 
 __all__ = ["EOS", "EOSParameterError", "Material", "StiffenedGas", "MieGruneisen", "JWL", "Tait",
            "ideal_gas", "EOS_KINDS", "eos_from_params", "pressure", "sound_speed",

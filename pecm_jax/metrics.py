@@ -21,7 +21,7 @@ value is finite. L_d is Σ b over the district's valid clouds, or ``district_len
 - Zero normalisers (max|exact| = 0, e.g. v in Model 1's star region alone; L_d = 0) fall back to
   1, i.e. the normalised value equals the unnormalised one.
 - A district with no valid clouds has no error: called on concrete arrays, :func:`errors` raises
-  an :class:`~pecm_jax.errors.InputError` naming it; traced (inside jit), its entries are NaN.
+  an :class:`~pecm_jax.exceptions.InputError` naming it; traced (inside jit), its entries are NaN.
   Never 0.
 - Masked slots use the double-``where`` pattern (values replaced before arithmetic), so padding
   holding NaN or garbage gives neither NaN values nor NaN gradients.
@@ -36,7 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .errors import InputError
+from .exceptions import InputError
 from .tables import markdown
 
 __all__ = ["FIELDS", "errors", "errors_against", "format_table"]

@@ -13,7 +13,7 @@ from typing import Sequence
 import jax
 import numpy as np
 
-from .errors import InputError
+from .exceptions import InputError
 from .driver import Result
 from .metrics import errors
 from .tables import markdown

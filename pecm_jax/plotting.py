@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt
 import matplotlib.ticker
 import numpy as np
 
-from .errors import InputError
+from .exceptions import InputError
 from .metrics import FIELDS as METRIC_FIELDS
 from .order import observed_order
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import abc
 from typing import ClassVar, final
 
-from .errors import InputError
+from .exceptions import InputError
 
 __all__ = ["Preset", "PaperPreset", "AccuratePreset", "PRESETS", "get_preset", "describe_presets"]
 

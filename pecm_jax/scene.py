@@ -21,7 +21,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from .errors import InputError, require_x64
+from .exceptions import InputError, require_x64
 from .exact import solve
 from .integrate import Model
 from .kernels import get_kernel

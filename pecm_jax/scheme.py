@@ -20,7 +20,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .errors import InputError
+from .exceptions import InputError
 from .kernels import get_kernel
 from .state import Clouds, MaterialTable
 

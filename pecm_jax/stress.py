@@ -56,7 +56,7 @@ import warnings
 
 import numpy as np
 
-from .errors import InputError
+from .exceptions import InputError
 from .integrate import init_carry
 from .materials import Material
 from .metrics import errors_against

@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .errors import InputError
+from .exceptions import InputError
 from .integrate import init_carry
 from .progress import BY_FRACTION
 from .progress import bar as progress_bar
@@ -90,8 +90,9 @@ def program_key(setup) -> tuple:
 def _describe_key(key) -> str:
     d = dict(key)
     opts = d["opts"]
+    n_mats = d["materials"][1][0][0]          # the first leaf's shape: (materials,)
     return (f"{opts.method}, {d['dtype']}, check={d['check']}, "
-            f"{d['materials'][1][0][0][0]} materials, {opts}")
+            f"{n_mats[0] if n_mats else 1} materials, {opts}")
 
 
 def _check_compatible(setups):

@@ -1,14 +1,26 @@
+"""The test suite's configuration: the process's JAX (float64, a persistent compilation cache of
+its own), the tiers, and shared fixtures.
+
+Tiers. ``python -m pytest -q`` runs the default tier: everything not marked ``slow`` (the
+``-m "not slow"`` of ``pyproject.toml``). ``python -m pytest -q --full`` runs every test (what
+``.ci/run`` runs). The markers are registered strictly (``--strict-markers``): an unknown
+marker is an error. A default-tier test whose call takes longer than ``tier_test_budget``
+seconds, or a default tier longer than ``tier_budget`` seconds in all, fails the run with a
+message to mark the slow test ``slow`` (both in ``pyproject.toml``; the budget is what the
+README promises).
+"""
 import gc
 import io
 import os
 import sys
 import tempfile
+import time
 from pathlib import Path
 
-# A persistent compilation cache shared by the test process and the notebook kernels it starts
-# (they inherit the environment): the notebooks compile many of the programs the tests already
-# compiled. Set before jax is imported; an existing setting wins.
-os.environ.setdefault("JAX_COMPILATION_CACHE_DIR",
+# A persistent compilation cache shared by the test process and the notebook kernels and
+# subprocesses it starts (they inherit the environment). Set before pecm_jax reads it; an
+# existing setting wins.
+os.environ.setdefault("PECM_JAX_CACHE_DIR",
                       str(Path(tempfile.gettempdir()) / "pecm-jax-test-compilation-cache"))
 
 import jax  # noqa: E402
@@ -17,7 +29,61 @@ import pytest  # noqa: E402
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
 
-import pecm_jax  # noqa: E402,F401
+import pecm_jax  # noqa: E402
+
+pecm_jax.enable_compilation_cache()
+
+
+def pytest_addoption(parser):
+    parser.addoption("--full", action="store_true",
+                     help="run every test, the slow tier too (what CI runs)")
+    parser.addini("tier_budget", "seconds the default tier may take in all", default="300")
+    parser.addini("tier_test_budget", "seconds one default-tier test's call may take",
+                  default="60")
+
+
+def pytest_configure(config):
+    if config.getoption("full"):
+        config.option.markexpr = ""
+    config._tier = {"default": config.option.markexpr == "not slow", "start": time.time(),
+                    "over": []}
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_call(item):
+    t0 = time.perf_counter()
+    yield
+    took = time.perf_counter() - t0
+    tier = item.config._tier
+    limit = float(item.config.getini("tier_test_budget"))
+    if tier["default"] and "slow" not in item.keywords and took > limit:
+        tier["over"].append((item.nodeid, took))
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    tier = config._tier
+    if not tier["default"]:
+        return
+    total = time.time() - tier["start"]
+    budget = float(config.getini("tier_budget"))
+    lines = [f"{nodeid}: {took:.0f} s (budget {config.getini('tier_test_budget')} s per test)"
+             for nodeid, took in tier["over"]]
+    if total > budget and terminalreporter.stats.get("passed"):
+        lines.append(f"the default tier took {total:.0f} s (budget {budget:.0f} s)")
+    if lines:
+        terminalreporter.section("default tier over its budget: mark the slow tests "
+                                 "@pytest.mark.slow", red=True)
+        for line in lines:
+            terminalreporter.line(line, red=True)
+        config._tier["failed"] = True
+
+
+def pytest_sessionfinish(session, exitstatus):
+    tier = getattr(session.config, "_tier", {})
+    if tier.get("default") and exitstatus == 0:
+        total = time.time() - tier["start"]
+        if tier["over"] or total > float(session.config.getini("tier_budget")):
+            session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -52,11 +118,12 @@ def paper_scenes():
     return {n: pecm_jax.load_scene(n) for n in pecm_jax.list_scenes()}
 
 
-def run_notebook(path, env: dict | None = None, timeout: int = 600) -> str:
+def run_notebook(path, env: dict | None = None, timeout: int = 600):
     """Execute the notebook at ``path`` top to bottom (in its own directory, with ``env`` set
-    for the kernel) and return the text of all its outputs. The stored outputs (the notebooks
-    are committed with them, ``notebooks/execute.py``) are cleared first, so only what this
-    execution prints is returned."""
+    for the kernel) and return the executed notebook (``nbformat`` node). The stored outputs
+    (the notebooks are committed with them, ``notebooks/execute.py``) are cleared first, so only
+    what this execution produced is there; :func:`notebook_values` reads the values a notebook
+    records."""
     import nbformat  # part of the test extra: fail if missing
     from nbclient import NotebookClient
 
@@ -75,4 +142,21 @@ def run_notebook(path, env: dict | None = None, timeout: int = 600) -> str:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+    return nb
+
+
+def notebook_text(nb) -> str:
+    """The text of all the outputs of an executed notebook."""
     return "\n".join(o.get("text", "") for c in nb.cells for o in c.get("outputs", ()))
+
+
+def notebook_values(nb) -> dict:
+    """The values an executed notebook recorded with ``record`` of ``notebooks/nbvalues.py``
+    (the ``application/x-pecm-values+json`` outputs), merged in cell order."""
+    out = {}
+    for c in nb.cells:
+        for o in c.get("outputs", ()):
+            data = o.get("data", {})
+            if "application/x-pecm-values+json" in data:
+                out.update(data["application/x-pecm-values+json"])
+    return out

@@ -162,6 +162,7 @@ def _l1_vol(scene, dx=None, preset="accurate"):
     return r, l1v, err
 
 
+@pytest.mark.slow
 def test_sod720_beats_pysph_magma2():
     """PySPH's Sod tube at 720 clouds: L1_vol(ρ) = Σ b_i |ρ_i − ρ_exact| at or below the issue's
     1.6e-3, below PySPH magma2's 2.11e-3 (measured 8.30e-4; with the MC limiter in place of
@@ -199,12 +200,14 @@ def test_the_state_behind_a_shock_satisfies_rankine_hugoniot():
     assert abs(dev["rho"]) <= 1e-4, dev
 
 
+@pytest.mark.slow
 def test_blastwave_beats_pysph_gsph():
     """PySPH's blast wave (400 clouds): L1_vol(ρ) below PySPH gsph's 3.00e-2."""
     r, l1v, _ = _l1_vol("blastwave")
     assert r.ok and l1v < 3.0e-2
 
 
+@pytest.mark.slow
 def test_noh_within_two_percent():
     """Noh at its 5 mm spacing: normalised L1 of ρ and e ≤ 2 % (measured 0.91 % and 1.21 %;
     the paper scheme: 11.9 % and 17.3 %)."""
@@ -213,6 +216,7 @@ def test_noh_within_two_percent():
     assert float(err["e"]["all"]["L1_norm"]) <= 0.02
 
 
+@pytest.mark.slow
 def test_sod_converges():
     """Observed order of L1 of ρ, v, p, e on Sod between ΔX = 1/180 and 1/360 ≥ 0.85 (the
     1/360 → 1/1440 measurement with `pecm-jax order` is in docs/accurate_scheme.md)."""
@@ -324,6 +328,7 @@ def test_superbee_is_exact_on_linear_data_steeper_than_mc_and_zero_at_an_extremu
         pj.Options(reconstruct="superbee")
 
 
+@pytest.mark.slow
 def test_model5_cells_fall_from_1_to_half_a_millimetre():
     """Model 5 (two materials moving apart, a vacuum opening): every district's normalised L1
     of ρ, v, p, e is smaller at ΔX = 0.5 mm than at 1 mm, as `pecm-jax paper` computes them

@@ -1,7 +1,8 @@
 """The pass-level reverse mode (``pair_adjoint='pass'``, :func:`pecm_jax.engine.adjoint_pass`):
-the same cotangents as JAX's own transpose of the pair passes for every option, both schemes
-and both precisions, a whole-run gradient against central differences on every differentiable
-parameter, and a clear error for forward mode."""
+the same cotangents as JAX's own transpose of the pair passes for every option, both schemes,
+the shipped accurate preset (superbee, n_c = 1) and both precisions; a rate evaluation's
+gradient against central differences on every differentiable parameter; a whole run's gradient
+against central differences (the shipped preset); and a clear error for forward mode."""
 import dataclasses
 import functools
 
@@ -14,6 +15,8 @@ import pecm_jax as pj
 from pecm_jax.engine import rates
 from pecm_jax.neighbours import Capacity, find_pairs
 
+pytestmark = pytest.mark.slow
+
 # each choice of every Options field appears at least once (the defaults in the first rows)
 VARIANTS = [
     ("pecm", dict(), "unrolled", jnp.float64),
@@ -24,6 +27,8 @@ VARIANTS = [
     ("rkpm", dict(n_c=1, kernel_h="h_ij", reconstruct="van_leer"), "unrolled", jnp.float64),
     ("pecm", dict(terms="godunov", kernel_h="h_ij", reconstruct="van_leer", n_c=0),
      "vmapped", jnp.float64),
+    # the accurate preset as it ships (pecm_jax.presets.AccuratePreset, n_c = 1)
+    ("pecm", dict(n_c=1, **pj.get_preset("accurate").options), "unrolled", jnp.float64),
 ]
 
 
@@ -62,7 +67,7 @@ def test_pass_adjoint_equals_autodiff(sod_state, method, opts, loop, dtype):
     cap = Capacity(1, 512)
     rng = np.random.default_rng(7)
     cts = tuple(jnp.asarray(rng.standard_normal(c.n), dtype) for _ in range(3))
-    pairs = find_pairs(c.x, c.h, c.active, cap, pj.kernels.get_kernel(o.kernel).support,
+    pairs = find_pairs(c.x, c.h, c.active, cap, pj.get_kernel(o.kernel).support,
                        o.kernel_h)
     assert 0 < int(pairs.need) <= 512 and not bool(pairs.overflow)   # extra pairs in use
 
@@ -131,3 +136,47 @@ def test_forward_mode_through_the_pass_adjoint_is_a_clear_error(sod_state):
         jax.jvp(f, (c.rho,), (jnp.ones_like(c.rho),))
     with pytest.raises(ValueError, match="pair_adjoint"):
         dataclasses.replace(s.model, pair_adjoint="by hand")
+
+
+#: relative agreement of central differences (and of two steps) with the gradient, for α and β:
+#: 1.5x what was measured on 2026-12-18 (α 3.9e-8; β 1.46e-5: its derivative is 5e-4 of α's,
+#: so the differences of the loss are round-off limited)
+TOL_FD = (6e-8, 2.2e-5)
+
+
+def test_a_whole_runs_pass_adjoint_gradient_matches_central_differences():
+    """The shipped accurate preset (superbee, n_c = 1) on Sod, a whole run (60 steps through
+    the checkpointed scan): d/dα and d/dβ of a weighted sum of the final ρ, v, e by the pass
+    adjoint equal JAX's transpose (1e-10) and central differences (:data:`TOL_FD`; steps 1e-5
+    and 2e-5 relative, which agree with each other as closely)."""
+    s = pj.build(pj.load_scene("sod").replace(n_c=1), "pecm", dx=1 / 40, check=False,
+                 preset="accurate")
+    assert s.model.opts.reconstruct == "superbee" and s.model.opts.n_c == 1
+    w = np.random.default_rng(11).standard_normal((3, s.clouds.n))
+    real = np.asarray(s.clouds.real)
+
+    def loss(adj, alpha, beta):
+        m = dataclasses.replace(s.model, pair_adjoint=adj)
+        prm = dataclasses.replace(s.params, alpha=alpha, beta=beta)
+        c = pj.simulate(s.clouds, m, prm, n_steps=60, block=20).clouds
+        return sum(jnp.sum(jnp.where(real, wk * q / jnp.max(jnp.abs(q)), 0.0))
+                   for wk, q in zip(w, (c.rho, c.v, c.e)))
+
+    f = jax.jit(loss, static_argnums=0)
+    g_pass = jax.jit(jax.grad(loss, argnums=(1, 2)), static_argnums=0)(
+        "pass", s.params.alpha, s.params.beta)
+    g_auto = jax.jit(jax.grad(loss, argnums=(1, 2)), static_argnums=0)(
+        "autodiff", s.params.alpha, s.params.beta)
+    for k, (gp, ga) in enumerate(zip(g_pass, g_auto)):
+        gp, ga = float(gp), float(ga)
+        assert np.isfinite(gp) and gp != 0.0
+        assert abs(gp - ga) <= 1e-10 * abs(ga)
+        x0 = [s.params.alpha, s.params.beta]
+        fds = []
+        for rel in (1e-5, 2e-5):
+            h = rel * float(x0[k])
+            up, dn = list(x0), list(x0)
+            up[k], dn[k] = x0[k] + h, x0[k] - h
+            fds.append((float(f("autodiff", *up)) - float(f("autodiff", *dn))) / (2 * h))
+        assert abs(fds[0] - fds[1]) <= TOL_FD[k] * abs(gp), fds
+        assert abs(fds[0] - gp) <= TOL_FD[k] * abs(gp), (k, gp, fds)

@@ -112,3 +112,152 @@ def test_the_interpretation_page_names_functions_that_exist():
         if not hasattr(importlib.import_module(f"pecm_jax.{mod or 'scheme'}"), attr):
             missing.append(name)
     assert missing == []
+
+
+# ---------------------------------------------------------------------------------------------
+# the package's layout: no import cycle, no function-level import to avoid one; importing it
+# changes nothing of the process's JAX
+
+#: the imports inside functions that remain, each with its reason (module, imported name)
+FUNCTION_LEVEL_IMPORTS = {
+    # scipy only when an exact solution is solved: a process that needs none does not import
+    # it (docs/performance.md, "Process phases")
+    ("pecm_jax.exact.solution", "scipy.optimize"),
+    ("pecm_jax.exact.general", "scipy.integrate"),
+}
+
+
+def import_graph(root: Path = ROOT / "pecm_jax"):
+    """(edges, function_level): the package-internal imports of every module of ``root``
+    (module → {(imported module, inside a function)}), and every import made inside a function
+    as (module, imported module)."""
+    mods = {}
+    for p in root.rglob("*.py"):
+        parts = list(p.relative_to(root.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        mods[".".join(parts)] = p
+
+    def targets(cur, node):
+        if isinstance(node, ast.Import):
+            return [a.name for a in node.names]
+        base = cur.split(".") if mods[cur].name == "__init__.py" else cur.split(".")[:-1]
+        if node.level:
+            base = base[:len(base) - (node.level - 1)]
+            target = ".".join(base + ([node.module] if node.module else []))
+        else:
+            target = node.module or ""
+        return [f"{target}.{a.name}" if f"{target}.{a.name}" in mods else target
+                for a in node.names]
+
+    edges, function_level = {}, set()
+    for m, p in mods.items():
+        edges[m] = set()
+
+        def visit(node, in_fn):
+            for ch in ast.iter_child_nodes(node):
+                inner = in_fn or isinstance(ch, (ast.FunctionDef, ast.AsyncFunctionDef,
+                                                 ast.Lambda))
+                if isinstance(ch, (ast.Import, ast.ImportFrom)):
+                    for t in targets(m, ch):
+                        if in_fn:
+                            function_level.add((m, t))
+                        if t in mods:
+                            edges[m].add((t, in_fn))
+                visit(ch, inner)
+        visit(ast.parse(p.read_text()), False)
+    return edges, function_level
+
+
+def cycles(edges) -> list:
+    """The strongly connected components of more than one module (Tarjan), every import
+    counted, module-level or not."""
+    graph = {m: {t for t, _ in e if t != m} for m, e in edges.items()}
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def connect(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                connect(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in graph:
+        if v not in index:
+            connect(v)
+    return out
+
+
+def test_the_package_has_no_import_cycle_and_no_function_level_import_but_scipy():
+    edges, function_level = import_graph()
+    assert cycles(edges) == []
+    assert function_level == FUNCTION_LEVEL_IMPORTS
+
+
+def test_the_cycle_finder_finds_a_cycle_through_a_function_level_import(tmp_path):
+    """A two-module cycle closed by an import inside a function is found (the check can
+    fail)."""
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from .b import g\n")
+    (pkg / "b.py").write_text("def g():\n    from .a import h\n")
+    edges, function_level = import_graph(pkg)
+    assert cycles(edges) == [["pkg.a", "pkg.b"]]
+    assert function_level == {("pkg.b", "pkg.a")}
+
+
+def test_internals_stay_in_their_modules():
+    for name in ("step", "Pairs", "Capacity", "allocate", "capacity_for", "Model", "Status",
+                 "reproduce", "Scheme", "GodunovPECM"):
+        assert name not in pj.__all__ and not hasattr(pj, name), name
+    from pecm_jax.integrate import Model, step  # noqa: F401
+    from pecm_jax.neighbours import Capacity, Pairs, allocate  # noqa: F401
+    from pecm_jax.paper import reproduce  # noqa: F401
+
+
+def test_importing_the_package_changes_nothing_of_jax_and_imports_no_plotting():
+    """In a fresh process: JAX's configuration and the environment are the same before and
+    after ``import pecm_jax``, and neither matplotlib nor the paper reproduction is imported;
+    a float64 setup is then refused with the line that turns float64 on."""
+    code = r'''
+import json, os, sys
+import jax
+keys = ["jax_enable_x64", "jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs",
+        "jax_persistent_cache_min_entry_size_bytes", "jax_compilation_cache_max_size",
+        "jax_num_cpu_devices", "jax_numpy_rank_promotion"]
+before = {k: getattr(jax.config, k) for k in keys}
+env = dict(os.environ)
+import pecm_jax as pj
+after = {k: getattr(jax.config, k) for k in keys}
+heavy = sorted(m for m in sys.modules if m.split(".")[0] == "matplotlib" or m.startswith("pecm_jax.paper") or m == "pecm_jax.cli")
+try:
+    pj.build(pj.load_scene("model1"), "pecm")
+    refused = ""
+except pj.InputError as err:
+    refused = str(err)
+print(json.dumps({"same": before == after, "env": env == dict(os.environ), "heavy": heavy,
+                  "refused": refused}))
+'''
+    import subprocess
+    import sys
+    env = {k: v for k, v in __import__("os").environ.items() if not k.startswith("JAX_")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                         cwd=ROOT, check=True).stdout
+    got = json.loads(out.strip().splitlines()[-1])
+    assert got["same"] and got["env"] and got["heavy"] == []
+    assert "jax.config.update('jax_enable_x64', True)" in got["refused"]

@@ -236,3 +236,65 @@ def test_paper_with_an_unknown_case_lists_the_known_ones(tmp_path, capsys):
         paper.reproduce(out_dir=tmp_path, models=("model1",), params={"kappa": 1.0},
                         progress=False)
     assert not list(tmp_path.iterdir())          # refused before anything was written
+
+
+# ---------------------------------------------------------------------------------------------
+# the command line's exit codes: the user's input 2 (one line), a stopped run a result, a case
+# that raised 1, an internal error its traceback
+
+
+def test_only_the_users_input_gets_the_one_line_message(capsys, monkeypatch):
+    from pecm_jax import cli
+    assert cli.main(["run", "no_such_scene"]) == 2
+    assert capsys.readouterr().err.startswith("pecm-jax: error: ")
+    assert cli.main(["run", "model1", "--params", '{"tau": 3}']) == 2
+    assert cli.main(["paper", "--methods", "sph"]) == 2
+    # an internal error (a ValueError that is not the user's) is not turned into a message:
+    # it propagates, so that Python shows its traceback and exits with 1
+
+    def broken(*a, **k):
+        raise ValueError("an internal bug")
+
+    monkeypatch.setattr(cli, "build", broken)
+    with pytest.raises(ValueError, match="an internal bug"):
+        cli.main(["run", "model1"])
+
+
+def test_paper_exits_non_zero_when_a_case_raised(tmp_path, capsys, monkeypatch):
+    """A run that stops with a named status (RKPM on Model 4) is a result: exit 0, the summary
+    says so. A case that raised: exit 1, and the command names it."""
+    from pecm_jax import cli
+    from pecm_jax.paper import running
+    assert cli.main(["paper", "--dx", "8e-3", "--out-dir", str(tmp_path / "a"), "--models",
+                     "model4", "--methods", "rkpm", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "stopped with a named status" in out and "model4/rkpm" in out
+    real = running.run
+
+    def flaky(setup, **kw):
+        if setup.scene.name == "model2":
+            raise RuntimeError("a broken case")
+        return real(setup, **kw)
+
+    monkeypatch.setattr(running, "run", flaky)
+    rc = cli.main(["paper", "--dx", "8e-3", "--out-dir", str(tmp_path / "b"), "--models",
+                   "model2,model4", "--methods", "pecm", "--quiet"])
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert "1 of 2 case(s) raised" in err and "model2/pecm: RuntimeError: a broken case" in err
+    assert (tmp_path / "b" / "model4.png").exists()            # the other case ran
+
+
+@pytest.mark.slow
+def test_an_internal_error_exits_1_with_its_traceback(tmp_path):
+    """As a process: the traceback on stderr and exit status 1 (not 2)."""
+    import subprocess
+    import sys
+    code = ("import sys\nfrom pecm_jax import cli\n"
+            "def broken(*a, **k):\n    raise ValueError('an internal bug')\n"
+            "cli.build = broken\nsys.exit(cli.main(['run', 'model1', '--quiet']))\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       cwd=tmp_path)
+    assert p.returncode == 1
+    assert "Traceback" in p.stderr and "ValueError: an internal bug" in p.stderr
+    assert "pecm-jax: error" not in p.stderr

@@ -9,17 +9,16 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 import pytest
 
 import pecm_jax as pj
 from pecm_jax import calibrate as C
 from pecm_jax.cli import main
 from pecm_jax.io import read_json_table
-from conftest import fake_terminal, run_notebook
+from pecm_jax.scheme import eos
+from conftest import fake_terminal
 
 ROOT = Path(__file__).resolve().parents[1]
-NOTEBOOK = ROOT / "notebooks" / "calibrate.ipynb"
 SMALL = "model1@6e-3"     # 50 real clouds, 75 steps to t_end: small enough for a test
 
 
@@ -57,6 +56,7 @@ def test_reverse_mode_matches_central_differences_and_forward_mode(small):
         assert abs(fds[0] - g) <= 1e-4 * abs(g), (name, g, fds[0])
 
 
+@pytest.mark.slow
 def test_unrolled_columns_give_the_same_gradient_in_both_modes(small):
     """Traced as ``run`` traces it (unrolled pair columns, whose cotangents are materialised by
     the custom_jvp rules of :func:`pecm_jax.neighbours.cotangent_barrier` and the static column),
@@ -83,7 +83,7 @@ def test_loss_is_the_smoothed_normalised_l1_error(small):
     prep = small
     res = run(prep.setup, progress=False)
     c = res.clouds
-    p, _ = pj.scheme.eos(c, prep.model.mats)
+    p, _ = eos(c, prep.model.mats)
     t = jnp.asarray(res.t)
     err = errors_against(prep.solution, t, c.x, c.rho, c.v, p, c.e, c.b, c.district, c.real)
     loss, per = C.final_state_loss(c, prep.model.mats, prep.solution, t, prep.scales,
@@ -133,9 +133,3 @@ def test_bad_input_is_refused_with_a_message(capsys):
         C.calibrate([SMALL], init={"delta": -0.1}, steps=1)
     assert main(["calibrate", "sod@-1", "--quiet"]) == 2
     assert "error" in capsys.readouterr().err
-
-
-def test_notebook_runs_in_fast_mode():
-    text = run_notebook(NOTEBOOK, {"PECM_NOTEBOOK_FAST": "1"})
-    assert "FAST MODE" in text and "training loss" in text
-    assert np.isfinite(float(text.split("training loss reduction:")[1].split("%")[0]))

@@ -109,8 +109,10 @@ def test_linear_correction_reproduces_constants_and_linears(weight):
 
 
 def test_n_c_1_runs_model1():
-    r = pj.run(pj.build(pj.load_scene("model1").replace(n_c=1), "pecm", dx=2e-3))
+    """n_c = 1 on Model 1 at 2 mm: the peak density is the exact star density ρ*_L of the
+    exact solver, to 1.5x the 0.19 % measured."""
+    scene = pj.load_scene("model1")
+    r = pj.run(pj.build(scene.replace(n_c=1), "pecm", dx=2e-3))
     f = r.fields()
-    assert r.ok and np.all(f["rho"] > 0)
-    err = abs(f["rho"].max() / 3047.9 - 1)
-    assert err < 0.05
+    assert r.ok and np.all(f["rho"] > 0) and r.fallback_steps == 0
+    assert f["rho"].max() == pytest.approx(scene.exact().rho_star_L, rel=0.003)

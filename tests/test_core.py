@@ -97,7 +97,9 @@ def test_thermodynamic_consistency():
     assert np.max(np.abs(lhs - rhs)) <= 1e-13 * scale
 
 
-def test_jit_matches_unjitted_and_runs_are_bit_identical():
+def test_jit_matches_unjitted():
+    """Three steps traced eagerly (``jax.disable_jit``) and jitted agree to round-off (bit
+    identity of whole runs across processes: tests/test_reruns.py)."""
     s = pj.build(pj.load_scene("model1"), "pecm", dx=4e-3)
     carry = init_carry(s.clouds)
     eager = carry
@@ -111,9 +113,6 @@ def test_jit_matches_unjitted_and_runs_are_bit_identical():
     for k in ("x", "v", "rho", "e", "h"):
         a, b = np.asarray(getattr(eager.clouds, k)), np.asarray(getattr(jitted.clouds, k))
         np.testing.assert_allclose(a, b, rtol=1e-13, atol=0)
-    r1, r2 = pj.run(s), pj.run(s)
-    for k in ("x", "v", "rho", "e", "h"):
-        assert np.array_equal(np.asarray(getattr(r1.clouds, k)), np.asarray(getattr(r2.clouds, k)))
 
 
 def test_simulate_is_one_pure_call_and_matches_the_driver():

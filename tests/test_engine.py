@@ -109,25 +109,25 @@ def test_float32_rate_gradients_are_finite_at_the_parameter_edges(preset, option
 def sod_accurate():
     """A Sod state of the accurate preset after 60 steps (shock, contact and fan formed), its
     pairs, and the preset's rates evaluated with each pair once (the default) and with the
-    full window (``rate_symmetry = 0``, the scheme as if its terms had no symmetry)."""
+    full window (a variant of the scheme with ``rate_symmetry = 0``, as if its terms had no
+    symmetry: a scheme instance of its own, handed to the engine, never a class edited)."""
     from pecm_jax.engine import rates
-    from pecm_jax.gpecm import GodunovPECM
     s = pj.build(pj.load_scene("sod"), "pecm", dx=1 / 180, check=False, preset="accurate")
     c = pj.simulate(s.clouds, s.model, s.params, n_steps=60, block=30).clouds
     pairs = pj.find_pairs(c.x, c.h, c.active, s.model.capacity, 2.0, s.model.opts.kernel_h)
+    assert s.model.scheme.rate_symmetry == -1
     out = {}
+    f = jax.jit(lambda c, p, loop, scheme: rates(c, p, s.model.mats, s.params, s.model.opts,
+                                                 loop=loop, scheme=scheme),
+                static_argnums=(2, 3))
     for loop in ("unrolled", "vmapped"):
         for sym in (-1, 0):
-            GodunovPECM.rate_symmetry = sym
-            try:     # a fresh function each time: the attribute is read at trace time
-                f = jax.jit(lambda c, p, lp=loop: rates(c, p, s.model.mats, s.params,
-                                                        s.model.opts, loop=lp))
-                out[loop, sym] = f(c, pairs)
-            finally:
-                GodunovPECM.rate_symmetry = -1
+            out[loop, sym] = f(c, pairs, loop,
+                               dataclasses.replace(s.model.scheme, rate_symmetry=sym))
     return c, pairs, out
 
 
+@pytest.mark.slow
 def test_mirrored_rate_pass_equals_the_full_window(sod_accurate):
     """The accurate preset's rate pass evaluates each window pair once and hands the partner
     the negated terms (``Frame._mirrored``), and each face once: its rates equal the full
@@ -146,6 +146,7 @@ def test_mirrored_rate_pass_equals_the_full_window(sod_accurate):
             assert abs(float(np.sum(q))) <= 1e-13 * float(np.sum(np.abs(q))), (loop, k)
 
 
+@pytest.mark.slow
 def test_a_mirrored_pass_needs_the_terms_symmetry_and_a_symmetric_window(sod_accurate):
     """Frame.pass_ with ``mirror``: a symmetric term (|r|) mirrored with +1 equals its full
     window, with −1 it does not (the mirror is not a no-op); an antisymmetric term (r)
@@ -167,3 +168,26 @@ def test_a_mirrored_pass_needs_the_terms_symmetry_and_a_symmetric_window(sod_acc
         fr.pass_(anti, [1, 2], mirror=-1)
     with pytest.raises(ValueError, match="mirror must be"):
         fr.pass_(anti, offs, mirror=2)
+
+
+def test_rates_refuses_an_overflowed_pair_set():
+    """pj.rates over pairs that did not fit their capacity: outside jit an error with the
+    count needed, inside jit a runtime error naming the capacity; never truncated sums."""
+    from pecm_jax.neighbours import Capacity
+    s = pj.build(pj.load_scene("model1"), "pecm", dx=4e-3)
+    c = s.clouds
+    small = pj.find_pairs(c.x, c.h, c.active, Capacity(1, 0))
+    need = int(small.need)
+    assert bool(small.overflow) and need > 0
+    with pytest.raises(ValueError, match=f"needs {need} extra pairs"):
+        pj.rates(c, small, s.model.mats, s.params, s.model.opts)
+    f = jax.jit(lambda c, p: pj.rates(c, p, s.model.mats, s.params, s.model.opts).v)
+    with pytest.raises(RuntimeError, match="overflowed their capacity"):   # JAX's runtime error
+        jax.block_until_ready(f(c, small))
+    ok = pj.find_pairs(c.x, c.h, c.active, Capacity(1, 2 * need))
+    assert not bool(ok.overflow)
+    wide = pj.find_pairs(c.x, c.h, c.active, Capacity(3, 0))
+    a = pj.rates(c, ok, s.model.mats, s.params, s.model.opts)
+    b = f(c, wide)
+    scale = float(jnp.max(jnp.abs(b)))         # the same rates as a window holding every pair
+    assert scale > 0 and float(jnp.max(jnp.abs(a.v - b))) <= 1e-12 * scale

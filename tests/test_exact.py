@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from pecm_jax import exact
-from pecm_jax.exact import paper_model, solve
+from pecm_jax.exact import solve
+from pecm_jax.exact import models as exact_models
+from pecm_jax.exact.models import paper_model
 from pecm_jax.materials import Material
 
 GAS14 = Material(gamma=1.4, name="ideal-1.4")
@@ -45,8 +46,8 @@ def assert_printed(value, printed, units=0.5):
 
 
 PAPER = {n: solve(**paper_model(n)) for n in range(1, 6)}
-SOD = exact.sod()
-NOH = exact.noh()
+SOD = exact_models.sod()
+NOH = exact_models.noh()
 TOROS = {n: toro(n) for n in TORO}
 ALL = {**{f"model{n}": s for n, s in PAPER.items()}, "sod": SOD, "noh": NOH,
        **{f"toro{n}": s for n, s in TOROS.items()}}
@@ -496,7 +497,7 @@ def test_sample_dtype_and_time_check():
 def test_table_and_main(capsys):
     txt = PAPER[5].table()
     assert "VACUUM" in txt and "rarefaction" in txt
-    assert exact.main(["2", "--extra"]) == 0
+    assert exact_models.main(["2", "--extra"]) == 0
     out = capsys.readouterr().out
     assert "Model 2" in out and "Sod" in out and "none" in out
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import pecm_jax as pj
-from pecm_jax.neighbours import pair_list
+from pecm_jax.neighbours import Capacity, pair_list
 from pecm_jax.metrics import errors_against
 
 EXT = {"kernel_h": "h_ij", "heat_pairs": "same_material"}
@@ -22,7 +22,7 @@ def test_symmetric_pairs_match_brute_force():
     active = np.ones(n, bool)
     active[:3] = False
     pairs = pj.find_pairs(jnp.asarray(x), jnp.asarray(h), jnp.asarray(active),
-                          pj.Capacity(3, 512), kernel_h="h_ij")
+                          Capacity(3, 512), kernel_h="h_ij")
     assert not bool(pairs.overflow)
     got = [set() for _ in range(n)]
     for i, j in zip(*pair_list(pairs)):      # the self pairs included, as in `want`
@@ -165,6 +165,7 @@ def test_model2_stays_exact_with_the_smooth_flow_extensions(paper_scenes, opts):
     assert np.max(np.abs(f["p"] / 2e10 - 1)) <= 1e-12
 
 
+@pytest.mark.slow
 def test_smooth_flow_extensions_give_second_order_with_table_iii_numerics():
     """The weak simple wave at the paper's h0 = 1.5 ΔX with every artificial term on (Table
     III): second order with the three extensions (measured 1.90, 1.93), none without them."""

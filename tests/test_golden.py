@@ -32,6 +32,8 @@ HERE = Path(__file__).parent / "golden"
 sys.path.insert(0, str(HERE))
 import make_golden  # noqa: E402
 
+pytestmark = pytest.mark.slow
+
 GOLDEN = np.load(HERE / "golden.npz")
 META = json.loads((HERE / "golden.json").read_text())
 TOL = {"noh/pecm/1mm": 1e-11, "noh/rkpm/1mm": 1e-4}

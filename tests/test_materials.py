@@ -268,6 +268,11 @@ def test_scene_in_one_other_unit_system(tmp_path):
 # The new scenes run under both methods
 # ------------------------------------------------------------------------------------------
 
+# the plateau pressure at the contact against p*, at 4 mm: each bound 1.5x the error measured
+# on 2026-12-18 (copper 2.29 %, aluminium-steel 4.99 %, JWL-copper 0.050 %)
+PLATEAU_TOL = {"copper_impact": 0.035, "al_steel_impact": 0.075, "jwl_copper": 0.00075}
+
+
 @pytest.mark.parametrize("name", ["copper_impact", "al_steel_impact", "jwl_copper"])
 def test_new_scenes_run_pecm(name):
     sc = load_scene(name)
@@ -275,9 +280,8 @@ def test_new_scenes_run_pecm(name):
     assert res.ok and res.t == pytest.approx(sc.t_end)
     f = res.fields()
     sol = sc.exact()
-    # the plateau pressure at the contact is within 10 % of p* (coarse, 4 mm)
     near = np.abs(f["x"] - sol.u_star * res.t) < 6e-3
-    assert np.median(f["p"][near]) == pytest.approx(sol.p_star, rel=0.10)
+    assert np.median(f["p"][near]) == pytest.approx(sol.p_star, rel=PLATEAU_TOL[name])
 
 
 def test_new_scene_runs_rkpm():
@@ -285,9 +289,9 @@ def test_new_scene_runs_rkpm():
     res = pj.run(pj.build(sc, "rkpm", dx=4e-3), progress=False, on_error="return")
     assert res.ok and res.t == pytest.approx(sc.t_end)
     f, sol = res.fields(), sc.exact()
-    # the plateau pressure at the contact within 10 % of p*, as for PECM (measured 3.2 %)
+    # the plateau pressure at the contact against p*: 1.5x the 3.20 % measured
     near = np.abs(f["x"] - sol.u_star * res.t) < 6e-3
-    assert np.median(f["p"][near]) == pytest.approx(sol.p_star, rel=0.10)
+    assert np.median(f["p"][near]) == pytest.approx(sol.p_star, rel=0.048)
 
 
 def test_a_fourth_eos_is_one_class():
@@ -300,6 +304,7 @@ def test_a_fourth_eos_is_one_class():
     res = pj.run(pj.build(sc, "pecm"), progress=False, on_error="return")
     assert res.ok and res.t == pytest.approx(sc.t_end)
     f = res.fields()
-    # water pushes copper: the plateau pressure at the contact within 10 % of p* (3.4 %)
+    # water pushes copper: the plateau pressure at the contact against p*, 1.5x the 3.38 %
+    # measured
     near = np.abs(f["x"] - sc.interface - sol.u_star * res.t) < 6e-3
-    assert np.median(f["p"][near]) == pytest.approx(sol.p_star, rel=0.10)
+    assert np.median(f["p"][near]) == pytest.approx(sol.p_star, rel=0.051)

@@ -7,11 +7,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pecm_jax import exact
+from pecm_jax.exact import solve
+from pecm_jax.exact.models import paper_model, sod
 from pecm_jax.metrics import FIELDS, errors, errors_against, format_table
 
-SOD = exact.sod()
-M5 = exact.solve(**exact.paper_model(5))
+SOD = sod()
+M5 = solve(**paper_model(5))
 T = 0.2
 
 
@@ -104,10 +105,22 @@ def test_zero_normaliser_falls_back_to_one():
                  np.ones(3, bool), ex)
     assert float(err["v"]["d0"]["Linf_norm"]) == pytest.approx(0.1)      # scale 1
     assert float(err["v"]["d0"]["L1_norm"]) == pytest.approx(0.05 / 1.0)  # L = 1, scale 1
-    # empty district -> all zeros, no NaN
-    err = errors(x, ex["rho"], v, ex["p"], ex["e"], np.full(3, 0.5), np.zeros(3, int),
-                 np.ones(3, bool), ex, n_districts=3)
-    assert all(float(m) == 0.0 for m in err["rho"]["d2"].values())
+
+
+
+def test_an_empty_district_has_no_error():
+    """A district with no valid clouds: an error naming it (outside jit), NaN entries (inside),
+    never a silent 0; the other districts' errors are as without it."""
+    x = np.array([-0.45, -0.44, 0.45])
+    ex = SOD.sample(x, 0.05)
+    args = (x, ex["rho"], ex["v"] + 0.1, ex["p"], ex["e"], np.full(3, 0.5), np.zeros(3, int),
+            np.ones(3, bool), ex)
+    with pytest.raises(ValueError, match="d2 have no valid clouds"):
+        errors(*args, n_districts=3)
+    err = jax.jit(lambda *a: errors(*a, n_districts=3))(*args)
+    assert all(np.isnan(float(m)) for m in err["rho"]["d2"].values())
+    assert float(err["v"]["d0"]["Linf"]) == pytest.approx(0.1)
+    assert float(err["v"]["all"]["Linf"]) == pytest.approx(0.1)
 
 
 def test_vacuum_points_handled():

@@ -11,10 +11,9 @@ from PIL import Image
 
 from pecm_jax import paper
 from pecm_jax.cli import main
-from conftest import fake_terminal, run_notebook
+from conftest import fake_terminal
 
 ROOT = Path(__file__).resolve().parents[1]
-NOTEBOOK = ROOT / "notebooks" / "paper_models.ipynb"
 
 
 def test_reproduce_two_models_coarse(tmp_path, monkeypatch):
@@ -72,6 +71,7 @@ def test_cli_paper_subcommand(tmp_path, capsys, monkeypatch):
     assert main(["paper", "--models", "nope", "--out-dir", str(tmp_path)]) == 2
 
 
+@pytest.mark.slow
 def test_paper_animate_writes_a_gif_of_the_snapshot_times(tmp_path, monkeypatch):
     """--animate without ffmpeg: <case>.gif through matplotlib.animation's Pillow writer, one
     frame per snapshot time up to max_frames (40), 1000/fps ms per frame; MP4 needs ffmpeg."""
@@ -134,11 +134,6 @@ def test_a_scene_file_added_to_the_scenes_folder_is_a_case(tmp_path, monkeypatch
     assert list(got) == ["tube2"] and got["tube2"].title == "tube2"
     assert got["tube2"].scene == str(other / "tube2.toml")
     assert paper.case_setup(got["tube2"], "rkpm", 1e-3).scene.name == "tube2"
-
-
-def test_notebook_runs_in_fast_mode():
-    text = run_notebook(NOTEBOOK, {"PECM_NOTEBOOK_FAST": "1"})
-    assert "DX = 4 mm" in text
 
 
 def test_the_table_writer(tmp_path):

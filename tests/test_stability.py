@@ -3,9 +3,9 @@ refused step), and a reduced stress matrix run with the diagnostics off, where a
 the scheme produces is counted as silent (none from PECM) and the same runs with them on are
 stopped and named.
 
-Determinism (two identical runs bit-identical) is asserted in
-``test_core.py::test_jit_matches_unjitted_and_runs_are_bit_identical``; overflow reallocation
-and the overflow error through the driver in ``test_neighbour_overflow_reallocates_or_raises``.
+Determinism (runs bit-identical across processes, compiled fresh and loaded from the cache) is
+asserted in ``test_reruns.py``; overflow reallocation and the overflow error through the driver
+in ``test_core.py::test_neighbour_overflow_reallocates_or_raises``.
 """
 
 import dataclasses
@@ -21,7 +21,7 @@ from conftest import fake_terminal
 from pecm_jax import integrate as I
 from pecm_jax import stress as S
 from pecm_jax.driver import advance_chunk, status_report
-from pecm_jax.status import Code
+from pecm_jax.status import Code, Quantity
 
 N_TEST = 30          # clouds per district in these tests: 2 x (30 + 4) = 68 slots, padded to 128
 
@@ -87,13 +87,25 @@ def test_time_step_collapse_is_refused(uniform):
 
 
 def test_diagnostics_switch_off_for_benchmarks(uniform):
-    """check=False: a NaN is carried on (no refusal): the switch really removes the tests."""
+    """check=False removes the diagnostics' tests — a time step collapsed by a hot cloud is
+    refused with them and carried on without them — but not the test of a cloud's x and h: a
+    NaN in e reaches x within the step, and the step is refused and named whatever ``check``
+    says (a non-finite x or h would take the cloud out of every pair), never an "ok"."""
     s = uniform
     k = int(np.flatnonzero(np.asarray(s.clouds.real))[20])
-    model = dataclasses.replace(s.model, check=False)
-    out = _chunk(I.init_carry(_poke(s.clouds, "e", k, math.nan)), model, s.params)
-    assert int(out.status.code) == I.OK and int(out.step) == 100
-    assert not np.all(np.isfinite(np.asarray(out.clouds.e)))
+    off = dataclasses.replace(s.model, check=False)
+    c1 = _chunk(I.init_carry(s.clouds), s.model, s.params)
+    hot = dataclasses.replace(c1, clouds=_poke(c1.clouds, "e", k, float(c1.clouds.e[k]) * 1e14))
+    assert int(_chunk(hot, s.model, s.params).status.code) == I.DT_COLLAPSE
+    carried = _chunk(hot, off, s.params)
+    assert int(carried.status.code) == I.OK and int(carried.step) == 200
+    nan = _poke(s.clouds, "e", k, math.nan)
+    for model in (s.model, off):
+        out = _chunk(I.init_carry(nan), model, s.params)
+        assert int(out.status.code) == I.NONFINITE and int(out.status.step) == 0
+        assert Quantity(int(out.status.quantity)).label in ("x", "v", "rho", "e", "h")
+        assert np.all(np.isfinite(np.asarray(out.clouds.x)))     # the refused step not taken
+    assert Quantity(int(out.status.quantity)).label in ("x", "h")
 
 
 @pytest.mark.parametrize("case,code,quantity", [
@@ -200,11 +212,12 @@ def test_reduced_matrix_pecm_is_accurate_where_expected(reduced):
 
 
 def test_rkpm_refusals_are_silent_states_with_the_diagnostics_off(reduced):
-    """The RKPM runs the diagnostics stop on ρ ≤ 0 or e < 0 go on without them, here into a
-    state that is counted as silent — unless the step that goes wrong also overflows the
-    neighbour capacity, a refusal that cannot be switched off (pairs are never dropped). (In the
-    full matrix some e < 0 refusals are transients the run recovers from: docs/stability.md.)
-    The runs the diagnostics do not stop are the same either way."""
+    """The RKPM runs the diagnostics stop on ρ ≤ 0 or e < 0 go on without them, into a state
+    that is counted as silent — unless the step that goes wrong also overflows the neighbour
+    capacity or leaves a cloud with a non-finite x or h, refusals that cannot be switched off
+    (pairs are never dropped, and a cloud never leaves them unnamed). (In the full matrix some
+    e < 0 refusals are transients the run recovers from: docs/stability.md.) The runs the
+    diagnostics do not stop are the same either way."""
     on, off = reduced[("rkpm", True)], reduced[("rkpm", False)]
     refused = [a.status["code"] in (I.NONFINITE, I.RHO_NONPOS, I.E_NEG) for a in on]
     assert sum(refused) >= 2, [a.status for a in on]
@@ -212,20 +225,22 @@ def test_rkpm_refusals_are_silent_states_with_the_diagnostics_off(reduced):
         assert a.check and not b.check and a.cls != "silent"
         if r:
             assert a.cls == "stopped"
-            assert b.cls == "silent" or (b.cls == "stopped" and b.status["code"] == I.OVERFLOW
-                                         and b.steps == a.steps), (a.case.label, b.status)
+            always = (b.status["code"] == I.OVERFLOW and b.steps == a.steps) or (
+                b.status["code"] == I.NONFINITE and b.status["quantity"] in ("x", "h")
+                and b.steps >= a.steps)
+            assert b.cls == "silent" or (b.cls == "stopped" and always), (a.case.label, b.status)
         else:
             assert (b.cls, b.steps, b.status["code"]) == (a.cls, a.steps, a.status["code"])
-    silent = [b.case.label for b in off if b.cls == "silent"]
-    assert silent == ["stiffened/rho1e+05/p1e+04/dv+1km/s"]      # e < 0 at step 1 with them
-    assert S.summarise(off)["silent"] == 1 and S.summarise(on)["silent"] == 0
+    # the diagnostics matter: without them some of the refused runs end silent
+    assert S.summarise(off)["silent"] >= 1 and S.summarise(on)["silent"] == 0
 
 
 @pytest.mark.parametrize("check", [False, True])
 def test_a_nan_scheme_parameter_is_silent_without_diagnostics_and_stopped_with_them(check):
     """α = NaN (past Params.make, which refuses it) makes Π NaN in the first compressing pair:
-    without the diagnostics the run is classified silent and counted; with them it is stopped
-    at step 0 on a non-finite value."""
+    with the diagnostics it is stopped at step 0 on a non-finite value; without them it goes on
+    until the NaN reaches a cloud's x or h, and is stopped there, named (never a silent
+    "ok")."""
     case = S.Case("ideal", 1.0, 1.0, 1e3)         # an impact: compression from step 0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -238,8 +253,8 @@ def test_a_nan_scheme_parameter_is_silent_without_diagnostics_and_stopped_with_t
         assert o.status["code"] == I.NONFINITE and o.status["step"] == 0
         assert o.status["name"] == Code.NONFINITE.text
     else:
-        assert o.cls == "silent" and counts["silent"] == 1 and counts["completed"] == 0
-        assert o.status["code"] == I.OK and o.steps > 0        # nothing refused it
+        assert o.cls == "stopped" and counts["stopped"] == 1 and counts["silent"] == 0
+        assert o.status["code"] == I.NONFINITE and o.status["quantity"] in ("x", "h")
 
 
 def test_error_scales_are_the_exact_extremes():

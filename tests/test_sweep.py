@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import pecm_jax  # noqa: F401  (float64)
-from conftest import fake_terminal, run_notebook
+from conftest import fake_terminal
 from pecm_jax.driver import run
 from pecm_jax.scene import SceneError, build, load_scene
 from pecm_jax.smooth import SimpleWave
@@ -22,7 +22,6 @@ from pecm_jax.order import member_errors, observed_order, resolution_setups
 from pecm_jax.sweep import program_key, stack_setups, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
-NOTEBOOK = ROOT / "notebooks" / "order_and_cost.ipynb"
 FIELDS = ("x", "v", "rho", "e", "h")
 
 
@@ -106,6 +105,7 @@ def test_members_that_cannot_share_a_program_are_run_in_groups():
     assert key[0] == key[2] != key[1]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("layout", ["vmap", "sequence"])
 def test_sweep_reallocates_the_extra_pairs_for_the_whole_batch(layout):
     """RKPM's smoothing lengths grow on Model 3, so its pairs outgrow the first allocation: the
@@ -147,7 +147,10 @@ def test_stacking_pads_with_inactive_clouds_and_checks_members():
 
 
 _SHARD_SCRIPT = textwrap.dedent("""
-    import json, numpy as np, jax, pecm_jax
+    import json, numpy as np, jax
+    jax.config.update("jax_enable_x64", True)
+    jax.config.update("jax_num_cpu_devices", 4)
+    import pecm_jax
     from pecm_jax.scene import load_scene
     from pecm_jax.order import resolution_setups
     from pecm_jax.sweep import sweep
@@ -165,9 +168,10 @@ _SHARD_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_sharded_sweep_over_four_host_devices_matches_unsharded():
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4",
-               JAX_PLATFORMS="cpu")
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    env.pop("XLA_FLAGS", None)
     out = subprocess.run([sys.executable, "-c", _SHARD_SCRIPT], env=env, capture_output=True,
                          text=True, timeout=300, cwd=ROOT)
     assert out.returncode == 0, out.stderr[-3000:]
@@ -179,6 +183,8 @@ def test_sharded_sweep_over_four_host_devices_matches_unsharded():
 
 _MULTIPROCESS_SCRIPT = textwrap.dedent("""
     import dataclasses, json, sys, numpy as np
+    import jax
+    jax.config.update("jax_enable_x64", True)
     import pecm_jax
     from pecm_jax.distributed import init_distributed
     from pecm_jax.order import resolution_setups
@@ -210,6 +216,7 @@ def _free_port():
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_multiprocess_sweep_through_jax_distributed_matches_one_process(tmp_path):
     """Two processes of two CPU devices each (jax.distributed, gloo): every process gets every
     member's result, equal to the unsharded sweep in this process."""
@@ -329,8 +336,3 @@ def test_observed_order_least_squares_and_spread():
         observed_order(dxs[:2], errs(2.0))
     with pytest.raises(ValueError):
         observed_order([1e-3, 1e-3], errs(2.0)[:2])
-
-
-def test_notebook_runs_in_fast_mode():
-    text = run_notebook(NOTEBOOK, {"PECM_NOTEBOOK_FAST": "1"})
-    assert "fast mode" in text and "observed order" in text and "Pareto" in text

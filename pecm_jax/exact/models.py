@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..errors import InputError
+from ..exceptions import InputError
 from ..materials import Material
 from ..scene import load_scene
 from ..tables import markdown

@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..errors import InputError
+from ..exceptions import InputError
 from ..materials import Material
 from .sampling import sample_xi
 

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..errors import InputError
+from ..exceptions import InputError
 from ..materials import EOS, check_state
 from .closed_form import solve_closed
 from .general import solve_general

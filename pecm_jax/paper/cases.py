@@ -19,7 +19,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import InputError
+from ..exceptions import InputError
 from .. import scene as scene_mod
 
 __all__ = ["Case", "CASES", "CASE_SETTINGS", "DEFAULT_CASES", "PAPER_MODELS", "MATERIAL_CASES",

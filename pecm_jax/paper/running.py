@@ -34,7 +34,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..errors import InputError
+from ..exceptions import InputError
 from ..plotting import PANEL_FIELDS as FIELDS
 from ..progress import bar as progress_bar
 from ..progress import write
