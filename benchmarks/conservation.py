@@ -30,6 +30,8 @@ import argparse
 
 import numpy as np
 
+import jax
+jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
 import pecm_jax as pj
 from pecm_jax.io import read_json_table
 

@@ -41,7 +41,9 @@ def _case(n, steps, mode, repeats, block, adjoint="autodiff"):
     import jax
     import jax.numpy as jnp
 
+    jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
     import pecm_jax as pj
+    jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
     from pecm_jax import calibrate as C
 
     sc = pj.load_scene("model1").replace(domain=(-0.05, 0.05))
@@ -119,6 +121,7 @@ def main(argv=None):
         print(json.dumps(_case(int(n), int(steps), mode, int(rep), int(block), adjoint)))
         return
     import jax
+    jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
     from pecm_jax.tables import markdown_header, markdown_row
     print(f"# gradient cost: jax {jax.__version__}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores (shared), block {args.block}, best of {args.repeats}, "

@@ -15,6 +15,8 @@ import argparse
 import json
 import sys
 
+import jax
+jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
 from pecm_jax import calibrate as C
 from pecm_jax.io import read_json_table
 from pecm_jax.tables import markdown_header, markdown_row

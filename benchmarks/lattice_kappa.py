@@ -17,6 +17,8 @@ import argparse
 
 import jax.numpy as jnp
 
+import jax
+jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
 from pecm_jax.kernels import KERNELS, get_kernel
 from pecm_jax.scheme import (PairGeometry, correction_coefficients, gradient_renormalisation,
                              moments, renormalisation_moments)

@@ -18,6 +18,8 @@ import json
 import warnings
 from pathlib import Path
 
+import jax
+jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
 import pecm_jax as pj
 from pecm_jax.metrics import errors_against
 from pecm_jax.tables import markdown_header, markdown_row

@@ -40,12 +40,19 @@ def main(argv=None):
     t = T0
     import jax
 
+    jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
     import pecm_jax as pj
+    jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
     from pecm_jax.driver import advance_chunk, initial_capacity
+    jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
     from pecm_jax.engine import rates
+    jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
     from pecm_jax.integrate import init_carry
+    jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
     from pecm_jax.kernels import get_kernel
+    jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
     from pecm_jax.neighbours import find_pairs
+    jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
     from pecm_jax.tables import markdown
     t = phase("import jax and pecm_jax", t)
     setup = pj.build(pj.load_scene("sod"), "pecm", dx=1 / 720, preset=args.preset)

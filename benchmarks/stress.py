@@ -52,6 +52,7 @@ def _value(text):
 
 def cmd_run(args):
     import jax
+    jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
     from pecm_jax import stress as S
     if args.quick:
         cases = S.matrix(density_ratios=(1.0, 1e2, 1e5, 1e8),
@@ -240,8 +241,11 @@ def cmd_overhead(args):
     check=False, timed alternately (so both see the same machine load); minimum of repeats."""
     import warnings
     import jax
+    jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
     import pecm_jax as pj
+    jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
     from pecm_jax.integrate import advance, init_carry
+    jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
     from pecm_jax.tables import markdown_header, markdown_row
     warnings.simplefilter("ignore")
     print(markdown_header(["N (incl. ghosts)", "method", "ms/step check on", "ms/step check off",

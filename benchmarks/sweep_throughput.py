@@ -27,6 +27,7 @@ import warnings
 import jax
 import numpy as np
 
+jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
 import pecm_jax as pj
 from pecm_jax.sweep import sweep
 from pecm_jax.tables import markdown_header, markdown_row

@@ -9,6 +9,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 import numpy as np
 import test_exact as T
+import jax
+jax.config.update("jax_enable_x64", True)   # float64: importing pecm_jax leaves JAX as it is
 from pecm_jax.exact import solve
 from scipy.integrate import quad
 # 1 general vs closed

@@ -41,6 +41,7 @@ jitted ``value_and_grad`` per scene (compiled once, reused for every optimiser s
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import time
@@ -67,6 +68,7 @@ from .io import read_json_table
 
 __all__ = ["DEFAULT_NAMES", "OPTIONAL_NAMES", "TrainScene", "Prepared", "CalibrationResult",
            "prepare", "final_state_loss", "make_loss", "compile_value_and_grad", "program_key",
+           "share_programs",
            "unstable_parameter", "log_params",
            "params_from_log", "field_scales", "with_options",
            "calibrate", "evaluate", "parse_scene", "resolve", "default_spacing",
@@ -247,33 +249,108 @@ def make_loss(prep: Prepared, base: Params | None = None, *, smooth: float = 1e-
     return lambda logp: _run_loss(logp, prep.setup.clouds, prep.model, base, **kw)
 
 
+def _final_state(logp, clouds, model, base, n_steps, block):
+    """The final (x, v, ρ, e, h) of ``simulate`` at ``base`` with the parameters of ``logp``
+    (frozen steps skipped), and its time and status."""
+    carry = simulate(clouds, model, params_from_log(base, logp), n_steps, block, skip_done=True)
+    c = carry.clouds
+    return (c.x, c.v, c.rho, c.e, c.h), {"t": carry.t, "code": carry.status.code,
+                                         "value": carry.status.value}
+
+
+def _forward(logp, clouds, model, base, *, n_steps, block):
+    """The run's final state and status, and its pullback (``jax.vjp``: a pytree of the
+    residuals the backward pass needs)."""
+    state, pullback, aux = jax.vjp(lambda q: _final_state(q, clouds, model, base, n_steps,
+                                                          block), logp, has_aux=True)
+    return state, aux, pullback
+
+
+def _state_loss(state, clouds, model, *, solution, scales, length, smooth, fields):
+    """:func:`final_state_loss` of a final (x, v, ρ, e, h) at the model's t_end."""
+    x, v, rho, e, h = state
+    c = dataclasses.replace(clouds, x=x, v=v, rho=rho, e=e, h=h)
+    return final_state_loss(c, model.mats, solution, model.t_end, scales, length,
+                            smooth=smooth, fields=fields)
+
+
+def _loss_baked(prep: Prepared, smooth, fields) -> dict:
+    return dict(solution=prep.solution, scales=dict(prep.scales), length=float(prep.length),
+                smooth=float(smooth), fields=tuple(fields))
+
+
+def _sorted_items(kw: dict) -> tuple:
+    return tuple(sorted((k, tuple(sorted(v.items())) if isinstance(v, dict) else v)
+                        for k, v in kw.items()))
+
+
 def program_key(prep: Prepared, logp: dict, base: Params | None = None, *,
                 smooth: float = 1e-4, fields=FIELDS) -> tuple:
-    """The key under which :func:`compile_value_and_grad` keeps its program: the signature of
-    its inputs (:func:`pecm_jax.cache.signature` of log-parameters, clouds, model and base
-    parameters: every static field of the model and its options and scheme, every shape and
-    dtype) and every value the program bakes in (exact solution, normalisers, step count,
-    block, smoothing, fields)."""
+    """The keys under which :func:`compile_value_and_grad` keeps its programs: (run, loss).
+
+    - The run (the scan and its pullback, shared by every scene of the same signature): the
+      signature of its inputs (:func:`pecm_jax.cache.signature` of log-parameters, clouds,
+      model and base parameters: every static field of the model, its options and scheme,
+      every shape and dtype) and the step count and block it bakes in.
+    - The loss of the final state (one per scene): the signature of the clouds and model and
+      every value it bakes in (exact solution, normalisers, smoothing, fields)."""
     base = prep.setup.params if base is None else base
-    kw = _loss_settings(prep, smooth, fields)
-    baked = tuple(sorted((k, tuple(sorted(v.items())) if isinstance(v, dict) else v)
-                         for k, v in kw.items()))
-    return signature((logp, prep.setup.clouds, prep.model, base), "value_and_grad", baked)
+    clouds, model = prep.setup.clouds, prep.model
+    run_key = signature((logp, clouds, model, base), "run", int(prep.n_steps), int(prep.block))
+    loss_key = signature((clouds, model), "loss",
+                         _sorted_items(_loss_baked(prep, smooth, fields)))
+    return run_key, loss_key
 
 
 def compile_value_and_grad(prep: Prepared, logp: dict, *, smooth: float = 1e-4, fields=FIELDS):
-    """``vg(logp) -> ((loss, aux), grad)``: the compiled ``value_and_grad`` of
-    :func:`make_loss` at the shapes of ``logp`` — compiled once per :func:`program_key`,
-    called with new parameter values every optimiser step. Clouds, model and base
-    parameters are arguments of the program, so the key is their signature."""
+    """``vg(logp) -> ((loss, aux), grad)``: the value and gradient of :func:`make_loss` at the
+    shapes of ``logp``, from three compiled programs kept by :func:`program_key` and called
+    with new parameter values every optimiser step: the run with its pullback (``jax.vjp``,
+    shared by the scenes of one signature and step count: :func:`calibrate` gives scenes of
+    one layout one capacity and step count), the loss of the final state and its gradient
+    (one per scene: it bakes in the scene's exact solution), and the pullback of that
+    gradient. ``aux``: per-field losses, final time, status code and value (an overflow's
+    pairs needed), ``ok`` (reached t_end, status 0)."""
     base = prep.setup.params
-    key = program_key(prep, logp, base, smooth=smooth, fields=fields)
-    kw = _loss_settings(prep, smooth, fields)
-    fn = jax.jit(jax.value_and_grad(lambda lp, c, m, b: _run_loss(lp, c, m, b, **kw),
-                                    has_aux=True))
     clouds, model = prep.setup.clouds, prep.model
-    exe = PROGRAMS.get(key, lambda: fn.lower(logp, clouds, model, base).compile())[0]
-    return lambda lp: exe(lp, clouds, model, base)
+    run_key, loss_key = program_key(prep, logp, base, smooth=smooth, fields=fields)
+    n_steps, block = int(prep.n_steps), int(prep.block)
+    fwd = PROGRAMS.get(run_key, lambda: jax.jit(functools.partial(
+        _forward, n_steps=n_steps, block=block)).lower(logp, clouds, model, base).compile())[0]
+    state_shape = tuple(jax.ShapeDtypeStruct(clouds.x.shape, clouds.x.dtype) for _ in range(5))
+    kw = _loss_baked(prep, smooth, fields)
+    loss = PROGRAMS.get(loss_key, lambda: jax.jit(jax.value_and_grad(functools.partial(
+        _state_loss, **kw), has_aux=True)).lower(state_shape, clouds, model).compile())[0]
+
+    def vg(lp):
+        state, aux, pullback = fwd(lp, clouds, model, base)
+        (val, per), ct = loss(state, clouds, model)
+        bwd = PROGRAMS.get(run_key + ("pullback",),
+                           lambda: jax.jit(lambda pb, c: pb(c)[0]).lower(pullback, ct).compile())[0]
+        grad = bwd(pullback, ct)
+        ok = (aux["code"] == 0) & (aux["t"] >= model.t_end)
+        return (val, {"per_field": per, **aux, "ok": ok}), grad
+
+    return vg
+
+
+def share_programs(preps) -> None:
+    """Give the prepared scenes of one layout (the same shapes, options and scheme: only their
+    states, materials' values and exact solutions differ) one neighbour capacity (the largest)
+    and one step count (the largest), so that they share the run's compiled program
+    (:func:`compile_value_and_grad`). A scene's frozen steps past its t_end are skipped, and
+    its capacity is room, not work: its loss and gradient are unchanged."""
+    groups: dict = {}
+    for p in preps:
+        layout = dataclasses.replace(p.model, n_extra=0)
+        key = signature((p.setup.clouds, layout, p.setup.params), int(p.block))
+        groups.setdefault(key, []).append(p)
+    for group in groups.values():
+        n_extra = max(p.model.n_extra for p in group)
+        n_steps = max(p.n_steps for p in group)
+        for p in group:
+            p.model = dataclasses.replace(p.model, n_extra=n_extra)
+            p.n_steps = n_steps
 
 
 # compiled value_and_grad programs by program_key: reused by every calibrate() call in this
@@ -422,6 +499,7 @@ def calibrate(scenes, *, steps: int = 40, lr: float = 0.1, names=DEFAULT_NAMES,
 
     wall0 = time.perf_counter()
     preps = [prepare(s, init, block=block) for s in specs]
+    share_programs(preps)
     base0 = preps[0].setup.params
     for k in names:
         v = float(getattr(base0, k))

@@ -30,6 +30,7 @@ jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
 
 import pecm_jax  # noqa: E402
+from pecm_jax.cache import release_compiled  # noqa: E402
 
 pecm_jax.enable_compilation_cache()
 
@@ -47,17 +48,22 @@ def pytest_configure(config):
         config.option.markexpr = ""
     config._tier = {"default": config.option.markexpr == "not slow", "start": time.time(),
                     "over": []}
+    _CONFIG["config"] = config
 
 
-@pytest.hookimpl(hookwrapper=True)
-def pytest_runtest_call(item):
-    t0 = time.perf_counter()
-    yield
-    took = time.perf_counter() - t0
-    tier = item.config._tier
-    limit = float(item.config.getini("tier_test_budget"))
-    if tier["default"] and "slow" not in item.keywords and took > limit:
-        tier["over"].append((item.nodeid, took))
+def pytest_runtest_logreport(report):
+    """A default-tier test's call over its budget (read from the reports, so that it works the
+    same under pytest-xdist, where the tests run in workers)."""
+    config = _CONFIG.get("config")
+    if config is None or report.when != "call":
+        return
+    tier = config._tier
+    limit = float(config.getini("tier_test_budget"))
+    if tier["default"] and "slow" not in report.keywords and report.duration > limit:
+        tier["over"].append((report.nodeid, report.duration))
+
+
+_CONFIG: dict = {}
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
@@ -87,15 +93,16 @@ def pytest_sessionfinish(session, exitstatus):
 
 
 @pytest.fixture(autouse=True, scope="module")
-def _release_compiled_programs():
-    """After each test module, drop the programs this process keeps compiled (JAX's own caches
-    and the package's, :class:`pecm_jax.cache.Compiled`), so that the suite's process does not
-    hold every executable of every module; later modules load theirs from the persistent
-    compilation cache."""
+def _release_compiled_programs(request):
+    """With ``--full``, after each test module, drop the programs this process keeps compiled
+    (JAX's own caches and the package's, :class:`pecm_jax.cache.Compiled`), so that a worker
+    does not hold every executable of the whole suite; later modules load theirs from the
+    persistent compilation cache. The default tier keeps them: its modules share many small
+    programs, and it is short."""
     yield
-    from pecm_jax.cache import release_compiled
-    release_compiled()
-    gc.collect()
+    if request.config.getoption("full"):
+        release_compiled()
+        gc.collect()
 
 
 class Terminal(io.StringIO):

@@ -226,6 +226,7 @@ def test_sod_converges():
         assert np.log2(e0 / e1) >= 0.85, q
 
 
+@pytest.mark.slow
 def test_gradient_through_a_run_matches_finite_differences():
     """d/dα and d/dβ of a run's weighted energy against central differences, at the preset's
     values and at β = 0 (the edge of its range); δ takes no part in the preset (its gradient
@@ -233,10 +234,12 @@ def test_gradient_through_a_run_matches_finite_differences():
     sc = pj.load_scene("sod")
     s = pj.build(sc, "pecm", dx=5e-2, t_end=0.05, preset="accurate")
     from pecm_jax.integrate import simulate
+    # traced as calibration traces reverse mode (one vmapped body over the window offsets)
+    model = dataclasses.replace(s.model, pair_loop="vmapped")
 
     def loss(alpha, beta, delta=s.params.delta):
         prm = dataclasses.replace(s.params, alpha=alpha, beta=beta, delta=delta)
-        c = simulate(s.clouds, s.model, prm, 60, block=20).clouds
+        c = simulate(s.clouds, model, prm, 60, block=20).clouds
         return jnp.sum(jnp.where(c.active & ~c.ghost, c.m * c.e * c.rho, 0.0))
 
     f = jax.jit(jax.value_and_grad(loss, argnums=(0, 1, 2)))

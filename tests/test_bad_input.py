@@ -261,14 +261,11 @@ def test_only_the_users_input_gets_the_one_line_message(capsys, monkeypatch):
 
 
 def test_paper_exits_non_zero_when_a_case_raised(tmp_path, capsys, monkeypatch):
-    """A run that stops with a named status (RKPM on Model 4) is a result: exit 0, the summary
-    says so. A case that raised: exit 1, and the command names it."""
+    """A case that raised: exit 1, and the command names it; the other cases run and are
+    written. (A run that stops with a named status is a result, exit 0:
+    tests/test_paper.py::test_cli_paper_subcommand.)"""
     from pecm_jax import cli
     from pecm_jax.paper import running
-    assert cli.main(["paper", "--dx", "8e-3", "--out-dir", str(tmp_path / "a"), "--models",
-                     "model4", "--methods", "rkpm", "--quiet"]) == 0
-    out = capsys.readouterr().out
-    assert "stopped with a named status" in out and "model4/rkpm" in out
     real = running.run
 
     def flaky(setup, **kw):

@@ -3,6 +3,7 @@
 import dataclasses
 import json
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -89,20 +90,25 @@ def test_linear_correction_reproduces_constants_and_linears(weight):
     om = jnp.asarray(rng.uniform(1.0, 20.0, n) / (rng.uniform(1.0, 5.0, n) if weight == "b" else 1))
     pairs = pj.find_pairs(x, h, jnp.ones(n, bool), Capacity(2, 256))
     assert not bool(pairs.overflow) and int(pairs.need) > 0      # the extra pairs are used
-    fr = Frame(pairs, {"x": x, "h": h, "w": om}, "unrolled")
     geo = lambda I, J, M: pair_geometry(I, J, M, CubicSpline())
-    mom = fr.pass_(lambda I, J, M: moments(jnp.where(M, J["w"], 0.0), geo(I, J, M), 1),
-                   pairs.offsets)
-    a0, a1 = correction_coefficients(mom, 1)
-    fr = fr.with_fields(a0=a0, a1=a1)
 
-    def sums(I, J, M):
-        g = geo(I, J, M)
-        c = jnp.where(M, J["w"], 0.0) * (I["a0"] + I["a1"] * g.r) * g.w
-        grad = corrected_gradient(I["a0"], I["a1"], g, 1)
-        return c, c * g.r, jnp.where(jnp.isfinite(grad), 0.0, 1.0)
+    @jax.jit
+    def corrected_sums(pairs, x, h, om):
+        fr = Frame(pairs, {"x": x, "h": h, "w": om}, "unrolled")
+        mom = fr.pass_(lambda I, J, M: moments(jnp.where(M, J["w"], 0.0), geo(I, J, M), 1),
+                       pairs.offsets)
+        a0, a1 = correction_coefficients(mom, 1)
+        fr = fr.with_fields(a0=a0, a1=a1)
 
-    s0, s1, bad = fr.pass_(sums, pairs.offsets)
+        def sums(I, J, M):
+            g = geo(I, J, M)
+            c = jnp.where(M, J["w"], 0.0) * (I["a0"] + I["a1"] * g.r) * g.w
+            grad = corrected_gradient(I["a0"], I["a1"], g, 1)
+            return c, c * g.r, jnp.where(jnp.isfinite(grad), 0.0, 1.0)
+
+        return fr.pass_(sums, pairs.offsets)
+
+    s0, s1, bad = corrected_sums(pairs, x, h, om)
     np.testing.assert_allclose(np.asarray(s0), 1.0, rtol=1e-12)
     assert np.max(np.abs(np.asarray(s1))) < 1e-15
     assert float(jnp.sum(bad)) == 0.0

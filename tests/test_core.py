@@ -50,7 +50,7 @@ def test_model2_pecm_exact_to_round_off(model2_runs):
 
 
 @pytest.mark.parametrize("name", ["model1", "model3", "model4", "model5"])
-@pytest.mark.parametrize("dx", [1e-3, 5e-4])
+@pytest.mark.parametrize("dx", [1e-3, pytest.param(5e-4, marks=pytest.mark.slow)])
 def test_pecm_paper_models_put_the_contact_and_star_state_where_the_exact_solution_does(
         paper_scenes, name, dx):
     """PECM on the paper's models at ΔX = 1 and 0.5 mm (``run`` raises on NaN, ρ ≤ 0 or e < 0):
@@ -97,6 +97,7 @@ def test_thermodynamic_consistency():
     assert np.max(np.abs(lhs - rhs)) <= 1e-13 * scale
 
 
+@pytest.mark.slow
 def test_jit_matches_unjitted():
     """Three steps traced eagerly (``jax.disable_jit``) and jitted agree to round-off (bit
     identity of whole runs across processes: tests/test_reruns.py)."""
@@ -310,6 +311,7 @@ def test_no_tension_floor_and_model5_with_it(paper_scenes):
     assert xr - xl > 4 * 1.5 * 2e-3
 
 
+@pytest.mark.slow
 def test_gradient_through_a_whole_run_matches_finite_differences():
     """jax.grad through the full lax.scan run (NaN-free; checked against central differences)."""
     s = pj.build(pj.load_scene("model1"), "pecm", dx=6e-3)

@@ -736,6 +736,7 @@ def test_general_sampling_jit_and_gradient():
     assert g == pytest.approx(fd, rel=1e-5) and g != 0.0
 
 
+@pytest.mark.slow
 def test_general_cannot_bracket_names_state_and_branch():
     # rarefaction branch: copper allowed into tension (no floor), pulled apart faster than its
     # isentrope can expand down to the tension limit

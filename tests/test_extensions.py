@@ -82,6 +82,7 @@ def test_symmetric_kernel_restores_sods_momentum_and_contact():
         assert float(err_s[k]["all"]["L1_norm"]) < 0.75 * float(err_i[k]["all"]["L1_norm"])
 
 
+@pytest.mark.slow
 def test_same_material_heat_flux_keeps_the_metal_cool(paper_scenes):
     """Model 3: with heat flux across the interface the first metal cloud is heated far above the
     exact e; restricting H to same-material pairs removes most of that error."""
@@ -154,8 +155,10 @@ def test_renormalised_gradient_makes_the_continuity_equation_exact_for_linear_fl
     assert worst["frozen"] >= 1e-3
 
 
-@pytest.mark.parametrize("opts", [{"gradient": "renormalised"}, {"pressure": "difference"},
-                                  {"reconstruct": "van_leer"}, SMOOTH])
+@pytest.mark.parametrize("opts", [
+    pytest.param({"gradient": "renormalised"}, marks=pytest.mark.slow),
+    pytest.param({"pressure": "difference"}, marks=pytest.mark.slow),
+    pytest.param({"reconstruct": "van_leer"}, marks=pytest.mark.slow), SMOOTH])
 def test_model2_stays_exact_with_the_smooth_flow_extensions(paper_scenes, opts):
     s = pj.build(paper_scenes["model2"], "pecm", dx=4e-3, options=opts)
     r = pj.run(s, progress=False)
@@ -185,6 +188,7 @@ def test_smooth_flow_extensions_give_second_order_with_table_iii_numerics():
     assert l1(1e-3, None) >= 10 * errs[-1]
 
 
+@pytest.mark.slow
 def test_limited_reconstruction_sharpens_model1(paper_scenes):
     """reconstruct='van_leer' leaves shocks to the limiter: Model 1's errors fall in every field."""
     from pecm_jax.metrics import errors_against

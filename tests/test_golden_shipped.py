@@ -8,10 +8,13 @@ the scenes' own floors and numerics, the preset's superbee limiter and n_c = 1).
 - Each ``.npz`` has a manifest beside it (the commit of the code that wrote it, the command, the
   versions): the file must hash to the manifest's sha256, so a golden file cannot change
   without its manifest saying which code wrote it.
-- Each case must end with the same status and step count, and every field within
-  :data:`TOL` relative (max |got − golden| / max |golden| over the clouds): round-off only.
-  Noh amplifies round-off (the accurate preset's Noh, its initial energy perturbed by 1e-15
-  relative, ends 7.4e-11 from its own output; docs/performance.md), so its cases get 1e-9.
+- Each case must end with the same status and step count, and every field bit for bit on the
+  platform that wrote the file (the same CPU model and instruction set, the same JAX: the
+  manifest's ``platform``); elsewhere XLA may compile to other instructions, and every field
+  must be within :data:`TOL` relative (max |got − golden| / max |golden| over the clouds):
+  round-off only. Noh amplifies round-off (the accurate preset's Noh, its initial energy
+  perturbed by 1e-15 relative, ends 7.4e-11 from its own output; docs/performance.md), so its
+  cases get :data:`TOL_NOH` there.
 """
 import hashlib
 import json
@@ -35,7 +38,9 @@ def _load(tier):
     return path, manifest, np.load(path)
 
 
-def _tol(key):
+def _tol(key, manifest):
+    if manifest.get("platform") == make_shipped.machine():
+        return 0.0                          # the platform that wrote it: bit for bit
     return TOL_NOH if key.startswith("noh/") else TOL
 
 
@@ -53,7 +58,7 @@ def test_golden_files_match_their_manifests(tier):
     assert {k.rsplit(":", 1)[0] for k in data.files} == set(keys)
 
 
-def _check(key, got, golden, res):
+def _check(key, got, golden, res, manifest):
     assert int(got["code"]) == int(golden[f"{key}:code"]), (key, res.status)
     assert int(got["steps"]) == int(golden[f"{key}:steps"]), key
     worst = 0.0
@@ -61,7 +66,8 @@ def _check(key, got, golden, res):
         want = golden[f"{key}:{k}"]
         assert got[k].shape == want.shape, (key, k)
         worst = max(worst, float(np.max(np.abs(got[k] - want)) / np.max(np.abs(want))))
-    assert worst <= _tol(key), f"{key}: {worst:.3e} relative (tolerance {_tol(key):.0e})"
+    tol = _tol(key, manifest)
+    assert worst <= tol, f"{key}: {worst:.3e} relative (tolerance {tol:.0e})"
     return worst
 
 
@@ -72,15 +78,15 @@ FULL = list(make_shipped.cases("full"))
 @pytest.mark.parametrize("case", SMALL, ids=[c[0] for c in SMALL])
 def test_shipped_schemes_reproduce_their_golden_outputs_small(case):
     key, name, method, preset, dx = case
-    _, _, golden = _load("small")
+    _, manifest, golden = _load("small")
     got, res = make_shipped.run_case(name, method, preset, dx)
-    _check(key, got, golden, res)
+    _check(key, got, golden, res, manifest)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("case", FULL, ids=[c[0] for c in FULL])
 def test_shipped_schemes_reproduce_their_golden_outputs_full(case):
     key, name, method, preset, dx = case
-    _, _, golden = _load("full")
+    _, manifest, golden = _load("full")
     got, res = make_shipped.run_case(name, method, preset, dx)
-    _check(key, got, golden, res)
+    _check(key, got, golden, res, manifest)

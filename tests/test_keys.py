@@ -82,6 +82,7 @@ def test_the_calibration_key_changes_with_every_static_field_and_baked_value(pre
     assert {"scheme", "check", "unroll_stages", "pair_loop", "pair_adjoint"} <= set(stale)
 
 
+@pytest.mark.slow
 def test_a_changed_static_field_compiles_a_program_of_its_own(prep):
     """The program is compiled once per key (a second call compiles nothing) and anew for a
     changed field: the pair loop, and a baked value (the exact solution)."""

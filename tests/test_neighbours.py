@@ -1,7 +1,9 @@
 """The neighbour search against brute force: no pair is missed or dropped, for either kernel_h,
 on adversarial smoothing lengths and on mid-run states of every shipped scene."""
+import functools
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -18,8 +20,14 @@ def brute(x, h, active, support, kernel_h):
     return {(int(i), int(j)) for i, j in zip(*np.nonzero(ok))}
 
 
+@functools.partial(jax.jit, static_argnums=(3, 4, 5))
+def _find(x, h, active, cap, support, kernel_h):
+    return find_pairs(x, h, active, cap, support, kernel_h)
+
+
 def found(x, h, active, cap, support=2.0, kernel_h="h_i"):
-    pairs = find_pairs(jnp.asarray(x), jnp.asarray(h), jnp.asarray(active), cap, support, kernel_h)
+    """The pairs (jitted, as the integrator finds them) and the set of directed pairs."""
+    pairs = _find(jnp.asarray(x), jnp.asarray(h), jnp.asarray(active), cap, support, kernel_h)
     i, j = pair_list(pairs)
     got = {(int(a), int(b)) for a, b in zip(i, j) if a != b}
     assert len(got) == int(np.sum(i != j)), "a pair was listed twice"
@@ -77,7 +85,12 @@ GOLDEN = np.load(Path(__file__).parent / "golden" / "golden.npz")
 STATES = sorted({k.rsplit(":", 1)[0] for k in GOLDEN.files})
 
 
-@pytest.mark.parametrize("key", STATES)
+# three states in the default tier (a paper model, Noh's wall, Sod's contact), the rest slow
+FAST_STATES = ("model1/pecm/1mm", "noh/pecm/1mm", "sod/pecm/720")
+
+
+@pytest.mark.parametrize("key", [k if k in FAST_STATES else pytest.param(k, marks=pytest.mark.slow)
+                                 for k in STATES])
 def test_states_of_every_shipped_scene(key):
     """The end states of every shipped scene x method (tests/golden: shocks, contacts, vacuum,
     RKPM's grown smoothing lengths), under both tests of kernel_h."""

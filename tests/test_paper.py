@@ -57,12 +57,15 @@ def test_reproduce_two_models_coarse(tmp_path, monkeypatch):
 
 
 def test_cli_paper_subcommand(tmp_path, capsys, monkeypatch):
+    """RKPM on Model 4 stops with a named status: a result, so the command exits 0 and its
+    summary says so."""
     terminal = fake_terminal(monkeypatch)
     rc = main(["paper", "--dx", "4e-3", "--out-dir", str(tmp_path), "--models", "model4",
                "--methods", "rkpm"])
     assert rc == 0
     out = capsys.readouterr().out
     assert "model4" in out and "stopped at step" in out
+    assert "stopped with a named status" in out and "model4/rkpm" in out
     assert (tmp_path / "model4.png").exists()
     # on a terminal: a bar of the runs, each run's own bar, a line per run
     err = terminal.getvalue()

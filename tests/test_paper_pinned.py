@@ -24,6 +24,8 @@ import pytest
 
 from pecm_jax import paper
 
+pytestmark = pytest.mark.slow      # ten runs at 2 mm; the 4 mm goldens are in the default tier
+
 DATA = Path(__file__).parent / "data" / "paper_errors_2mm.json"
 REL = 0.02       # of each figure
 FLOOR = 1e-9     # absolute, for the cells at round-off (see the module docstring)

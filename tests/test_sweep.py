@@ -29,7 +29,7 @@ def _short_model1():
     return load_scene("model1").replace(t_end=1.0e-6)
 
 
-@pytest.mark.parametrize("layout", ["vmap", "sequence"])
+@pytest.mark.parametrize("layout", ["vmap", pytest.param("sequence", marks=pytest.mark.slow)])
 def test_sweep_of_four_resolutions_equals_four_separate_runs(monkeypatch, layout):
     """Both layouts: padded members in lock-step under vmap, and members at their own sizes one
     after another in one program ('sequence', what 'auto' picks for a resolution sweep)."""
@@ -88,6 +88,7 @@ def test_the_batched_program_keeps_the_branches_of_a_single_run():
     assert n_cond(batched_chunk, jax.vmap(init_carry)(clouds), model, params) == single
 
 
+@pytest.mark.slow
 def test_members_that_cannot_share_a_program_are_run_in_groups():
     """Another method (or options, precision, check) cannot share the vmapped program: the
     sweep splits the batch into groups, says so, and returns every member in its place, equal

@@ -64,6 +64,23 @@ def run_case(name, method, preset, dx):
     return out, res
 
 
+def machine() -> dict:
+    """What decides the bits of a compiled program besides the code: the CPU (its model and
+    instruction-set flags, a hash of /proc/cpuinfo's), JAX and jaxlib."""
+    model, flags = platform.processor() or platform.machine(), ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+            if line.startswith("flags"):
+                flags = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": model, "cpu_flags_sha256": hashlib.sha256(flags.encode()).hexdigest(),
+            "jax": jax.__version__, "machine": platform.machine()}
+
+
 def sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
@@ -101,7 +118,7 @@ def main(argv=None):
         "written": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "jax": jax.__version__, "jaxlib": jax.lib.__version__ if hasattr(jax.lib, "__version__")
         else jax.__version__, "numpy": np.__version__, "python": platform.python_version(),
-        "machine": platform.machine(), "cases": meta}
+        "machine": platform.machine(), "platform": machine(), "cases": meta}
     out.with_suffix(".manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
     print(f"wrote {out} ({out.stat().st_size / 1e3:.0f} kB) and {out.with_suffix('.manifest.json').name}")
 
