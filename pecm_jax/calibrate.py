@@ -322,11 +322,15 @@ def compile_value_and_grad(prep: Prepared, logp: dict, *, smooth: float = 1e-4, 
     loss = PROGRAMS.get(loss_key, lambda: jax.jit(jax.value_and_grad(functools.partial(
         _state_loss, **kw), has_aux=True)).lower(state_shape, clouds, model).compile())[0]
 
+    # the pullback's program, lowered on the abstract outputs of the run's (the same tree: the
+    # run's program hands back its pullback in that structure)
+    _, _, pb_shape = fwd.out_info
+    bwd = PROGRAMS.get(run_key + ("pullback",), lambda: jax.jit(
+        lambda pb, c: pb(c)[0]).lower(pb_shape, state_shape).compile())[0]
+
     def vg(lp):
         state, aux, pullback = fwd(lp, clouds, model, base)
         (val, per), ct = loss(state, clouds, model)
-        bwd = PROGRAMS.get(run_key + ("pullback",),
-                           lambda: jax.jit(lambda pb, c: pb(c)[0]).lower(pullback, ct).compile())[0]
         grad = bwd(pullback, ct)
         ok = (aux["code"] == 0) & (aux["t"] >= model.t_end)
         return (val, {"per_field": per, **aux, "ok": ok}), grad

@@ -9,6 +9,7 @@ seconds, or a default tier longer than ``tier_budget`` seconds in all, fails the
 message to mark the slow test ``slow`` (both in ``pyproject.toml``; the budget is what the
 README promises).
 """
+import functools
 import gc
 import io
 import os
@@ -118,6 +119,19 @@ def fake_terminal(monkeypatch) -> Terminal:
     buf = Terminal()
     monkeypatch.setattr(sys, "stderr", buf)
     return buf
+
+
+@functools.lru_cache(maxsize=None)
+def _shared_run(name, method, dx, precision, items):
+    setup = pecm_jax.build(pecm_jax.load_scene(name), method, dx=dx, precision=precision,
+                           **dict(items))
+    return pecm_jax.run(setup, progress=False, on_error="return")
+
+
+def shared_run(name, method="pecm", *, dx=None, precision="f64", **build_kw):
+    """The :class:`~pecm_jax.driver.Result` of a shipped scene built with these arguments and
+    run to t_end, once per test process: tests that need the same run share it (read only)."""
+    return _shared_run(name, method, dx, precision, tuple(sorted(build_kw.items())))
 
 
 @pytest.fixture(scope="session")

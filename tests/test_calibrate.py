@@ -133,3 +133,38 @@ def test_bad_input_is_refused_with_a_message(capsys):
         C.calibrate([SMALL], init={"delta": -0.1}, steps=1)
     assert main(["calibrate", "sod@-1", "--quiet"]) == 2
     assert "error" in capsys.readouterr().err
+
+
+GOLDEN_CAL = json.loads((ROOT / "tests" / "golden" / "golden_calibration.json").read_text())
+_GOLD_CASES = [pytest.param(k, marks=() if k.startswith("model1@6e-3") else pytest.mark.slow)
+               for k in GOLDEN_CAL["cases"]]
+
+
+@pytest.mark.parametrize("key", _GOLD_CASES)
+def test_the_calibration_program_reproduces_its_golden_values(key):
+    """The loss and gradient of each training scene at its starting parameters, as the programs
+    calibration compiles now (a shared run with its pullback, a loss per scene) compute them,
+    against the values the single value_and_grad program of commit 9f1f289 gave
+    (tests/golden/make_calibration.py): 1e-12 relative (measured ≤ 2e-15)."""
+    case = GOLDEN_CAL["cases"][key]
+    prep = C.prepare(C.with_options(C.parse_scene(case["scene"]), None, case["preset"]))
+    assert prep.n_steps == case["n_steps"]
+    lp = C.log_params(prep.setup.params, tuple(case["names"]))
+    (val, aux), g = C.compile_value_and_grad(prep, lp)(lp)
+    assert bool(aux["ok"])
+    assert float(val) == pytest.approx(case["loss"], rel=1e-12)
+    for k, want in case["grad"].items():
+        assert float(g[k]) == pytest.approx(want, rel=1e-12), k
+
+
+def test_a_failed_step_names_the_parameter_that_took_the_run_out_of_range(small):
+    """δ = 50 (from 0.1) makes Model 1's run refuse a step (ρ ≤ 0 at step 1): the report names
+    the scene, the status (a forward run with the diagnostics on) and δ, the one parameter that
+    fails alone; a change the run survives names none."""
+    good = {"alpha": 1.0, "beta": 2.0, "delta": 0.1, "theta": 0.01}
+    out = C.unstable_parameter(small, good, {**good, "alpha": 1.1, "delta": 50.0})
+    assert out["scene"] == "model1@0.006"
+    assert "stopped at step 1" in out["status"] and "density <= 0" in out["status"]
+    assert out["parameter"] == "delta 0.1 -> 50"
+    fine = C.unstable_parameter(small, good, {**good, "alpha": 1.1})
+    assert fine["status"] == "ok" and fine["parameter"] is None

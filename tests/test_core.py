@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import pecm_jax as pj
+from conftest import shared_run
 from pecm_jax.integrate import init_carry, step
 from pecm_jax import stress
 from pecm_jax.kernels import CubicSpline
@@ -128,9 +129,8 @@ def test_simulate_is_one_pure_call_and_matches_the_driver():
 
 
 def test_float32_run_close_to_float64():
-    sc = pj.load_scene("model1")
-    r64 = pj.run(pj.build(sc, "pecm", dx=2e-3))
-    r32 = pj.run(pj.build(sc, "pecm", dx=2e-3, precision="f32"))
+    r64 = shared_run("model1", dx=2e-3)
+    r32 = shared_run("model1", dx=2e-3, precision="f32")
     assert r32.clouds.rho.dtype == jnp.float32
     rel = np.max(np.abs(np.asarray(r32.clouds.rho, np.float64) / np.asarray(r64.clouds.rho) - 1))
     assert rel < 1e-3
@@ -139,7 +139,7 @@ def test_float32_run_close_to_float64():
 def test_neighbour_overflow_reallocates_or_raises(monkeypatch):
     run_module = importlib.import_module("pecm_jax.driver")
     sc = pj.load_scene("model1")
-    ref = pj.run(pj.build(sc, "pecm", dx=2e-3))
+    ref = shared_run("model1", dx=2e-3)
     # A window of one slot: every other pair goes to the extra list; the same result up to the
     # order of summation.
     small = pj.run(pj.build(sc, "pecm", dx=2e-3, k_half=1))
@@ -148,7 +148,7 @@ def test_neighbour_overflow_reallocates_or_raises(monkeypatch):
                                rtol=1e-13)
     # RKPM's smoothing lengths grow on Model 3: the pair count outgrows the first allocation,
     # and the driver reallocates (to what the refused step needed, with headroom) and reruns.
-    grown = pj.run(pj.build(pj.load_scene("model3"), "rkpm", dx=2e-3))
+    grown = shared_run("model3", "rkpm", dx=2e-3)
     assert grown.ok and grown.reallocations >= 1 and grown.n_extra > 64
     # Not allowed to reallocate: a clear error naming the need and the capacity, never a
     # silently dropped pair.
