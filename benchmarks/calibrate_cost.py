@@ -7,7 +7,9 @@ For each turn and each tree (in that order, so that the machine's drift falls on
 alike): ``python -m pecm_jax calibrate RECIPE --quiet`` in a fresh process with the tree first
 on ``PYTHONPATH``, once with an empty persistent compilation cache (``cold``) and once again
 with the cache that run wrote (``warm``). Prints, per run, the process's wall time and the
-calibration's own figures (its wall and compile time, the loss, the failed optimiser steps),
+calibration's own figures (its wall and compile time, the loss) and each failed optimiser step
+as the command reports it (the scene, its status and the parameter that took the run out of
+its stable range; a tree whose command does not report them prints none),
 then a table of the medians per tree. A tree is any checkout of pecm-jax (a ``git worktree``
 of an older commit beside this one).
 """
@@ -37,8 +39,8 @@ def one(tree: Path, recipe: str, cache: Path) -> dict:
     out = p.stdout + p.stderr
     m = re.search(r"wall (\d+) s \(compile (\d+) s\)", out)
     loss = re.search(r"loss ([0-9.e+-]+) -> ([0-9.e+-]+)", out)
-    fails = re.findall(r"failed", out)
-    return {"rc": p.returncode, "process_s": wall,
+    fails = re.findall(r"^  step \d+ failed: .*$", out, re.M)
+    return {"rc": p.returncode, "process_s": wall, "failures": fails,
             "wall_s": float(m.group(1)) if m else float("nan"),
             "compile_s": float(m.group(2)) if m else float("nan"),
             "loss": f"{loss.group(1)} -> {loss.group(2)}" if loss else "?",
@@ -64,8 +66,8 @@ def main(argv=None):
                     print(f"turn {turn + 1} {tree.name:12s} {kind}: process {r['process_s']:6.1f} s, "
                           f"calibration wall {r['wall_s']:.0f} s (compile {r['compile_s']:.0f} s), "
                           f"loss {r['loss']}, rc {r['rc']}", flush=True)
-                    for line in r["tail"]:
-                        print("    " + line)
+                    for line in r["tail"] + r["failures"]:
+                        print("    " + line.strip())
             finally:
                 shutil.rmtree(cache, ignore_errors=True)
     print("\n| tree | kind | process s (median) | calibration wall s | compile s |")

@@ -84,8 +84,8 @@ def test_the_calibration_key_changes_with_every_static_field_and_baked_value(pre
 
 @pytest.mark.slow
 def test_a_changed_static_field_compiles_a_program_of_its_own(prep):
-    """The program is compiled once per key (a second call compiles nothing) and anew for a
-    changed field: the pair loop, and a baked value (the exact solution)."""
+    """The programs are compiled once per key (a second call compiles nothing) and anew for a
+    changed field (the pair loop), with the same loss and gradient."""
     logp = C.log_params(prep.setup.params)
     C.compile_value_and_grad(prep, logp)
     n = C.PROGRAMS.misses
@@ -95,7 +95,7 @@ def test_a_changed_static_field_compiles_a_program_of_its_own(prep):
                                                                    pair_loop="unrolled"))
     (a, _), ga = C.compile_value_and_grad(prep, logp)(logp)
     (b, _), gb = C.compile_value_and_grad(unrolled, logp)(logp)
-    assert C.PROGRAMS.misses == n + 1
+    assert C.PROGRAMS.misses == n + 3          # its run, the run's pullback and its loss
     assert float(a) == pytest.approx(float(b), rel=1e-12)     # the same loss, another program
     for k in ga:
         assert float(ga[k]) == pytest.approx(float(gb[k]), rel=1e-9), k
