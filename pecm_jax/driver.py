@@ -28,7 +28,8 @@ import numpy as np
 
 from .exceptions import InputError
 from .cache import Compiled, signature
-from .integrate import advance, init_carry, stable_dt
+from .cells import MAX_TABLE, CellCapacity, allocate_cells
+from .integrate import NEED_BASE, ModelND, advance, init_carry, stable_dt
 from .kernels import get_kernel
 from .neighbours import MAX_EXTRA, allocate
 from .progress import BY_FRACTION, move_to
@@ -225,10 +226,10 @@ def drive(carry, model, params, *, limit, chunk_steps: int = 500, block: int = 5
             if seq:
                 grown = tuple(m.reallocated(int(n)) if o else m
                               for m, o, n in zip(model, over, need))
-                fits = all(m.n_extra <= MAX_EXTRA for m in grown)
+                fits = all(m.fits() for m in grown)
             else:
                 grown = model.reallocated(int(np.max(np.where(over, need, 0))))
-                fits = grown.n_extra <= MAX_EXTRA
+                fits = grown.fits()
             if fits:
                 realloc += 1
                 model = grown
@@ -271,7 +272,16 @@ def estimate_steps(setup) -> int:
 
 
 def initial_capacity(model, clouds):
-    """``model`` with room for the extra pairs of ``clouds`` (never less than it had)."""
+    """``model`` with room for the extra pairs of ``clouds`` (never less than it had); a
+    d-dimensional model (:class:`~pecm_jax.integrate.ModelND`) with room for the cell list of
+    ``clouds`` (:func:`pecm_jax.cells.allocate_cells`)."""
+    if isinstance(model, ModelND):
+        cap = allocate_cells(clouds.x, clouds.h, clouds.active,
+                             get_kernel(model.opts.kernel).support, model.opts.kernel_h,
+                             model.box)
+        have = model.capacity
+        return dataclasses.replace(model, capacity=CellCapacity(
+            max(cap.per_cell, have.per_cell), max(cap.per_cloud, have.per_cloud)))
     cap = allocate(clouds.x, clouds.h, clouds.active, model.k_half,
                    get_kernel(model.opts.kernel).support, model.opts.kernel_h,
                    minimum=model.n_extra)
@@ -281,6 +291,13 @@ def initial_capacity(model, clouds):
 def overflow_text(model, rep, realloc) -> str:
     """What an overflow report adds: the pairs needed against the capacity."""
     need = int(rep.get("value", 0))
+    if isinstance(model, ModelND):
+        grown = model.reallocated(need)
+        why = (f"more than the memory bound of {MAX_TABLE} table entries" if not grown.fits()
+               else f"after {realloc} reallocations")
+        return (f": the step needs {need // NEED_BASE} clouds per cell and {need % NEED_BASE} "
+                f"neighbours per cloud, capacity {model.capacity.per_cell} and "
+                f"{model.capacity.per_cloud} ({why})")
     why = (f"more than the memory bound of {MAX_EXTRA}" if model.capacity.grown(need).n_extra
            > MAX_EXTRA else f"after {realloc} reallocations")
     return (f": the step needs {need} pairs beyond the window of k_half = {model.k_half}, "
@@ -349,7 +366,8 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
             snapshot_dict[k] = np.stack([np.asarray(getattr(s[0], k)) for s in snaps])
     res = Result(setup=dataclasses.replace(setup, model=model), clouds=carry.clouds, t=t,
                  steps=steps, status=rep, wall_time=d.wall_time, compile_time=d.compile_time,
-                 snapshots=snapshot_dict, k_half=model.k_half, n_extra=model.n_extra,
+                 snapshots=snapshot_dict, k_half=getattr(model, "k_half", 0),
+                 n_extra=getattr(model, "n_extra", 0),
                  reallocations=d.reallocations, fallback_steps=int(carry.fallback_steps),
                  fallback_max=int(carry.fallback_max), need_max=int(carry.need_max))
     if rep["code"] != Code.OK and on_error == "raise":

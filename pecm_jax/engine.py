@@ -36,7 +36,7 @@ import jax.numpy as jnp
 from .kernels import get_kernel
 from .neighbours import Pairs, column, cotangent_barrier, materialise, padded
 from .registry import scheme_for
-from .scheme import (Options, PairGeometry, Params, Rates, compression_gate,
+from .scheme import (LINE, Options, PairGeometry, Params, Rates, Space, compression_gate,
                      correction_coefficients, divergence_term, eos, gradient_renormalisation,
                      heat_gate, limited_difference, moments, mu_ij, pecm_kernel_gradient,
                      renormalisation_moments, rkpm_kernel_gradient, singular_moments, zeta)
@@ -292,12 +292,15 @@ def adjoint_pass(fr: Frame, term, offsets, aux, extra: bool, mirror: int = 0):
 KERNEL_GRADIENTS = {"b": rkpm_kernel_gradient, "m": pecm_kernel_gradient}
 
 
-def factor_inputs(I: Side, J: Side, M, params: Params, opts: Options) -> dict:
+def factor_inputs(I: Side, J: Side, M, params: Params, opts: Options, sp: Space = LINE,
+                  r=None) -> dict:
     """The pair quantities the modularizing factors of both schemes read: the (optionally
     reconstructed, :func:`~pecm_jax.scheme.limited_difference`) differences v_ij, e_ij, p_ij,
     the pair means h_ij, c_ij, ρ_ij, ζ_ij, μ_ij, and the compression and heat gates, all zero or
-    False outside the mask ``M`` (so no factor is evaluated on a padded or absent pair)."""
-    r = I["x"] - J["x"]
+    False outside the mask ``M`` (so no factor is evaluated on a padded or absent pair).
+    ``sp``: the space of the vectors (:class:`~pecm_jax.scheme.Space`); ``r``: r_ij where it is
+    not x_i − x_j (a periodic axis takes the minimum image)."""
+    r = I["x"] - J["x"] if r is None else r
     v_ij, e_ij, p_ij = I["v"] - J["v"], I["e"] - J["e"], I["p"] - J["p"]
     if opts.reconstruct != "off":
         rec = lambda k, q: limited_difference(q, I[k], J[k], r)
@@ -305,12 +308,12 @@ def factor_inputs(I: Side, J: Side, M, params: Params, opts: Options) -> dict:
     h_ij = 0.5 * (I["h"] + J["h"])
     c_ij = 0.5 * (I["c"] + J["c"])
     rho_ij = 0.5 * (I["rho"] + J["rho"])
-    mu = mu_ij(v_ij, r, h_ij if opts.mu_h == "h_ij" else J["h"], h_ij, params.eps, M)
+    mu = mu_ij(v_ij, r, h_ij if opts.mu_h == "h_ij" else J["h"], h_ij, params.eps, M, sp)
     gate_h = heat_gate(mu, c_ij, opts.heat_gate_tol, M)
     if opts.heat_pairs == "same_material":
         gate_h = gate_h & (I["mat"] == J["mat"])
     return dict(r_raw=r, v_rec=v_ij, e_rec=e_ij, p_rec=p_ij, h_ij=h_ij, c_ij=c_ij,
-                rho_ij=rho_ij, mu=mu, gate_pi=compression_gate(v_ij, r, M), gate_h=gate_h,
+                rho_ij=rho_ij, mu=mu, gate_pi=compression_gate(v_ij, r, M, sp), gate_h=gate_h,
                 zeta_ij=0.5 * (I["z"] + J["z"]))
 
 
@@ -428,7 +431,7 @@ def evaluate_rates(clouds: Clouds, pairs: Pairs, mats: MaterialTable, params: Pa
 
     def common(I, J, M):
         g = geo(I, J, M)
-        pv = dict(g=g, M=M, b_j=jnp.where(M, J["b"], 0.0),
+        pv = dict(g=g, M=M, sp=LINE, b_j=jnp.where(M, J["b"], 0.0),
                   v_ij=jnp.where(M, I["v"] - J["v"], 0.0))
         for w in scheme.weights:
             pv[f"grad_{w}"] = KERNEL_GRADIENTS[w]((I[f"a0_{w}"], I[f"a1_{w}"]), g, n_c)

@@ -29,16 +29,19 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array
 
+from .cells import MAX_TABLE, CellCapacity, find_neighbours
 from .engine import PAIR_ADJOINTS, PAIR_LOOPS, evaluate_rates
+from .engine_nd import check_options_nd, evaluate_rates_nd
+from .exceptions import InputError
 from .kernels import get_kernel
-from .neighbours import Capacity, find_pairs, uniform
+from .neighbours import MAX_EXTRA, Capacity, find_pairs, uniform
 from .registry import scheme_for
 from .scheme import Options, Params, eos
 from .schemes import Scheme
 from .state import Clouds, MaterialTable
 from .status import Code, Quantity
 
-__all__ = ["Model", "Status", "Carry", "step", "advance", "simulate", "init_carry"]
+__all__ = ["Model", "ModelND", "Status", "Carry", "step", "advance", "simulate", "init_carry"]
 
 OK, OVERFLOW, NONFINITE, RHO_NONPOS, E_NEG, DT_COLLAPSE = (
     Code.OK, Code.OVERFLOW, Code.NONFINITE, Code.RHO_NONPOS, Code.E_NEG, Code.DT_COLLAPSE)
@@ -106,6 +109,103 @@ class Model(eqx.Module):
         """This model with room for ``need`` extra pairs (and headroom)."""
         return dataclasses.replace(self, n_extra=self.capacity.grown(need).n_extra)
 
+    def fits(self) -> bool:
+        """The capacity is within the memory bound (:data:`pecm_jax.neighbours.MAX_EXTRA`)."""
+        return self.n_extra <= MAX_EXTRA
+
+    def stage_rates(self, at: Clouds, params: Params):
+        """The neighbour pairs of ``at`` and the rates over them: (rates, overflow, the first
+        cloud that overflowed, the count needed)."""
+        pairs = find_pairs(at.x, at.h, at.active, self.capacity,
+                           get_kernel(self.opts.kernel).support, self.opts.kernel_h,
+                           self.batch_axis)
+        r = evaluate_rates(at, pairs, self.mats, params, self.opts, self.pair_loop,
+                           self.pair_adjoint, self.scheme)
+        return r, pairs.overflow, pairs.first_overflow, pairs.need
+
+
+#: ModelND's overflow status value packs the two counts a cell list needs:
+#: need_cell · NEED_BASE + need_cloud
+NEED_BASE = 1 << 20
+
+
+class ModelND(eqx.Module):
+    """What a run in d = 1, 2, 3 dimensions needs besides the clouds (positions and velocities
+    (N, d)) and the parameters: the materials and t_end (arrays), and, static, the options,
+    the neighbour capacity (:class:`~pecm_jax.cells.CellCapacity`), the periodic axes ``box``
+    (per axis None or (lo, hi), as :func:`pecm_jax.cells.find_neighbours` takes it), the number
+    of clouds (for the memory bound), the diagnostics switch and the scheme. Runs through the
+    same :func:`step`, :func:`advance` and driver as :class:`Model`; the pair engine is
+    :func:`pecm_jax.engine_nd.evaluate_rates_nd` over the cell list."""
+
+    mats: MaterialTable
+    t_end: Array
+    opts: Options = eqx.field(static=True)
+    capacity: CellCapacity = eqx.field(static=True)
+    n_clouds: int = eqx.field(static=True)
+    dim: int = eqx.field(static=True, default=2)
+    box: tuple | None = eqx.field(static=True, default=None)
+    check: bool = eqx.field(static=True, default=True)
+    unroll_stages: bool = eqx.field(static=True, default=False)
+    batch_axis: str | None = eqx.field(static=True, default=None)
+    scheme: Scheme | None = eqx.field(static=True, default=None)
+
+    def __post_init__(self):
+        if not isinstance(self.opts, Options):
+            raise TypeError(f"ModelND.opts must be a pecm_jax.Options, got "
+                            f"{type(self.opts).__name__}")
+        if not isinstance(self.capacity, CellCapacity):
+            raise TypeError(f"ModelND.capacity must be a pecm_jax.cells.CellCapacity, got "
+                            f"{self.capacity!r}")
+        sch = self.scheme
+        if sch is not None and not isinstance(sch, Scheme):
+            raise TypeError(f"ModelND.scheme must be a pecm_jax.schemes.Scheme, got {sch!r}")
+        if sch is None or (sch.method, sch.terms) != (self.opts.method, self.opts.terms):
+            self.scheme = scheme_for(self.opts)
+        if self.dim not in (1, 2, 3):
+            raise InputError(f"ModelND.dim must be 1, 2 or 3, got {self.dim!r}")
+        if self.box is not None:
+            if len(self.box) != self.dim:
+                raise InputError(f"ModelND.box needs one entry per axis (d = {self.dim}), got "
+                                 f"{self.box!r}")
+            self.box = tuple(None if b is None else (float(b[0]), float(b[1]))
+                             for b in self.box)
+        check_options_nd(self.opts, self.dim)
+
+    def reallocated(self, need) -> "ModelND":
+        """This model with room for the counts of an overflow status value (``need_cell ·
+        NEED_BASE + need_cloud``), with headroom."""
+        need = int(need)
+        # twice the counts needed: a compressing flow (Noh) fills its cells steadily, and each
+        # new capacity is a compile of its own
+        cap = self.capacity.grown(2 * (need // NEED_BASE), 2 * (need % NEED_BASE))
+        if cap == self.capacity:          # a need the capacity held: grow anyway
+            cap = CellCapacity(2 * cap.per_cell, 2 * cap.per_cloud)
+        return dataclasses.replace(self, capacity=cap)
+
+    def fits(self) -> bool:
+        """The table is within the memory bound (:data:`pecm_jax.cells.MAX_TABLE`)."""
+        return self.capacity.entries(self.n_clouds) <= MAX_TABLE
+
+    def stage_rates(self, at: Clouds, params: Params):
+        """The neighbour table of ``at`` and the rates over it: (rates, overflow, the first
+        cloud that overflowed, the counts needed packed as in :meth:`reallocated`)."""
+        if at.x.ndim != 2 or at.x.shape[1] != self.dim:
+            raise InputError(f"the model is {self.dim}-dimensional and the clouds' positions "
+                             f"have shape {tuple(at.x.shape)}")
+        t = find_neighbours(at.x, at.h, at.active, self.capacity,
+                            get_kernel(self.opts.kernel).support, self.opts.kernel_h, self.box)
+        r = evaluate_rates_nd(at, t, self.mats, params, self.opts, self.scheme, self.box)
+        # rates over a table that overflowed miss pairs: they are not applied (zero), so that
+        # the step is refused as an overflow, which the driver reallocates, and not for the
+        # state those rates would make
+        r = jax.tree_util.tree_map(
+            lambda a: jnp.where(t.overflow, jnp.zeros_like(a), a)
+            if jnp.issubdtype(a.dtype, jnp.floating) else a, r)
+        need = (jnp.minimum(t.need_cell, NEED_BASE - 1) * NEED_BASE
+                + jnp.minimum(t.need_cloud, NEED_BASE - 1))
+        return r, t.overflow, t.first_overflow, need
+
 
 class Status(eqx.Module):
     code: Array       # int32, a pecm_jax.status.Code (0 = OK)
@@ -144,10 +244,30 @@ def init_carry(clouds: Clouds, t0: float = 0.0) -> Carry:
     return Carry(clouds, jnp.asarray(t0, dt), i0, jnp.asarray(0, dt), Status.ok(dt), i0, i0, i0)
 
 
+def speed(v):
+    """|v| of every cloud: v of shape (N,) (1D) or (N, d) (a guarded norm: its gradient is
+    finite at v = 0)."""
+    if v.ndim == 1:
+        return jnp.abs(v)
+    v2 = jnp.sum(v * v, axis=-1)
+    pos = v2 > 0.0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, v2, 1.0)), 0.0)
+
+
+def _rows(mask, a):
+    """A per-cloud mask broadcast against a per-cloud field (a vector field has shape (N, d))."""
+    return mask if a.ndim == 1 else mask[:, None]
+
+
+def _vdot(a, b):
+    """a · b per cloud (the product in 1D)."""
+    return a * b if a.ndim == 1 else jnp.sum(a * b, axis=-1)
+
+
 def stable_dt(clouds: Clouds, c, tau):
     """Δt = τ min_i h_i/(c_i + |v_i|) over active clouds (text under eq. 5)."""
     big = jnp.asarray(jnp.finfo(clouds.x.dtype).max, clouds.x.dtype)
-    local = clouds.h / (c + jnp.abs(clouds.v))
+    local = clouds.h / (c + speed(clouds.v))
     return tau * jnp.min(jnp.where(clouds.active, local, big))
 
 
@@ -164,8 +284,8 @@ def _apply(c0: Clouds, r, dt) -> Clouds:
     shock it leaves a density error that depends on Δt, not on ΔX, e.g. Noh's plateau 1.3 %
     light at τ = 0.25; docs/accurate_scheme.md.)"""
     mov = c0.active & ~c0.ghost
-    upd = lambda a, da: a + jnp.where(mov, dt * da, 0.0)
-    x = c0.x + jnp.where(c0.active, dt * r.x, 0.0)
+    upd = lambda a, da: a + jnp.where(_rows(mov, a), dt * da, 0.0)
+    x = c0.x + jnp.where(_rows(c0.active, c0.x), dt * r.x, 0.0)
     v = upd(c0.v, r.v)
     if r.V is None:
         rho, h = upd(c0.rho, r.rho), upd(c0.h, r.h)
@@ -183,11 +303,12 @@ def _apply(c0: Clouds, r, dt) -> Clouds:
     else:
         # e = E − v²/2 written as e0 + (dt Ė − ½(v − v0)(v + v0)): the change of e without the
         # cancellation of E against v²/2 (a cold gas moving at km/s keeps e = 0 exactly)
-        de = dt * r.E - 0.5 * (v - c0.v) * (v + c0.v)
+        de = dt * r.E - 0.5 * _vdot(v - c0.v, v + c0.v)
         e_new = c0.e + de
         # a round-off sign flip of an e that starts ≥ 0 (ideal gas at e ≈ 0) is set to 0: at
         # most 64 ulp of the cloud's energy scale, the only departure from exact conservation
-        tiny = 64.0 * jnp.finfo(e_new.dtype).eps * (jnp.abs(c0.e) + 0.5 * (c0.v * c0.v + v * v))
+        tiny = 64.0 * jnp.finfo(e_new.dtype).eps * (jnp.abs(c0.e)
+                                                    + 0.5 * (_vdot(c0.v, c0.v) + _vdot(v, v)))
         e_new = jnp.where((e_new < 0.0) & (e_new > -tiny) & (c0.e >= 0.0), 0.0, e_new)
         e = jnp.where(mov, e_new, c0.e)
     return eqx.tree_at(lambda c: (c.x, c.v, c.rho, c.e, c.h), c0, (x, v, rho, e, h))
@@ -216,6 +337,8 @@ def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_ove
                   else (Quantity.X, Quantity.H))
     for q in quantities:
         a = getattr(new, q.label)
+        if a.ndim == 2:        # a vector (N, d): non-finite where any component is
+            a = jnp.sum(a, axis=-1)
         cands.append((NONFINITE, q, real & ~jnp.isfinite(a), a))
     if check:
         cands.append((RHO_NONPOS, Quantity.RHO, real & (new.rho <= 0.0), new.rho))
@@ -250,7 +373,6 @@ def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_ove
 def step(carry: Carry, model: Model, params: Params) -> Carry:
     """One predictor–corrector step (eqs. 4–5); frozen when done or after a refused step."""
     cl = carry.clouds
-    opts = model.opts
     done = (carry.t >= model.t_end) | (carry.status.code != OK)
     _, c = eos(cl, model.mats)
     dt_cfl = stable_dt(cl, c, params.tau)
@@ -261,18 +383,13 @@ def step(carry: Carry, model: Model, params: Params) -> Carry:
     # Both stages run through one traced body (a two-trip loop), so the rates are compiled once:
     # stage 0 evaluates at ψ^n and gives ψ^{n+½} = ψ^n + ½Δt ψ̇^n (eq. 4); stage 1 evaluates at
     # ψ^{n+½} and gives ψ^{n+1} = ψ^n + Δt ψ̇^{n+½} (eq. 5).
-    support = get_kernel(opts.kernel).support
-
     def stage(k, state):
         at, over, first, need, fb = state
-        pairs = find_pairs(at.x, at.h, at.active, model.capacity, support, opts.kernel_h,
-                           model.batch_axis)
+        r, s_over, s_first, s_need = model.stage_rates(at, params)
         frac = jnp.where(k == 0, 0.5, 1.0).astype(dt.dtype)
-        r = evaluate_rates(at, pairs, model.mats, params, opts, model.pair_loop,
-                           model.pair_adjoint, model.scheme)
         nxt = _apply(cl, r, frac * dt)
-        first = jnp.where(over, first, pairs.first_overflow)
-        return (nxt, over | pairs.overflow, first, jnp.maximum(need, pairs.need),
+        first = jnp.where(over, first, s_first)
+        return (nxt, over | s_over, first, jnp.maximum(need, s_need),
                 jnp.maximum(fb, r.fallback))
 
     i0 = jnp.asarray(0, jnp.int32)

@@ -30,7 +30,7 @@ class PECM(Scheme):
     weights: tuple = ("b", "m")
 
     def rate_terms(self, I: Side, J: Side, pv: dict, params: Params, opts: Options):
-        M = pv["M"]
+        M, sp = pv["M"], pv["sp"]
         rho_i, rho_j = I["rho"], J["rho"]
         mu, c_ij, rho_ij, gate = pv["mu"], pv["c_ij"], pv["rho_ij"], pv["gate_pi"]
         rho_hat = rho_i * rho_j / (rho_i + rho_j)
@@ -38,13 +38,13 @@ class PECM(Scheme):
         pi2 = pi_pecm_2(mu, c_ij, rho_hat if opts.pi2_density == "harmonic" else rho_ij,
                         params.alpha, params.beta, gate)
         hf = heat_flux_pecm(pv["zeta_ij"], rho_hat if opts.heat_density == "harmonic" else rho_ij,
-                            pv["e_rec"], pv["r_raw"], pv["h_ij"], params.eta, pv["gate_h"])
+                            pv["e_rec"], pv["r_raw"], pv["h_ij"], params.eta, pv["gate_h"], sp)
         phi = velocity_factor(pv["p_rec"], pv["r_raw"], pv["h_ij"], c_ij, rho_ij, params.delta,
-                              params.theta, M)
+                              params.theta, M, sp)
         p_i = I["p"]
         p_j = jnp.where(M, J["p"] - (p_i if opts.pressure == "difference" else 0.0), 0.0)
         return pecm_rate_terms(pv["b_j"], p_i, p_j, pv["v_ij"], phi, pi1, pi2, hf, pv["grad_b"],
-                               pv["grad_m"])
+                               pv["grad_m"], sp)
 
     def finish(self, sums, f: dict):
         drho, dv, de = sums

@@ -31,13 +31,13 @@ class RKPM(Scheme):
         return {"prr": f["p"] / f["rho"] ** 2}
 
     def rate_terms(self, I: Side, J: Side, pv: dict, params: Params, opts: Options):
-        M = pv["M"]
+        M, sp = pv["M"], pv["sp"]
         pi = pi_sph(pv["mu"], pv["c_ij"], pv["rho_ij"], params.alpha, params.beta, pv["gate_pi"])
         hf = heat_flux_sph(pv["zeta_ij"], pv["e_rec"], pv["r_raw"], pv["rho_ij"], pv["h_ij"],
-                           params.eta, pv["gate_h"])
+                           params.eta, pv["gate_h"], sp)
         m_j = jnp.where(M, J["m"], 0.0)
         pp = jnp.where(M, I["prr"] + J["prr"], 0.0)
-        return rkpm_rate_terms(m_j, pp, pv["v_ij"], pi, hf, pv["grad_b"])
+        return rkpm_rate_terms(m_j, pp, pv["v_ij"], pi, hf, pv["grad_b"], sp)
 
     def finish(self, sums, f: dict):
         return sums

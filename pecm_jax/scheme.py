@@ -25,7 +25,8 @@ from .exceptions import InputError
 from .kernels import get_kernel
 from .state import Clouds, MaterialTable
 
-__all__ = ["Params", "Options", "PairGeometry", "Rates", "eos", "TABLE_III"]
+__all__ = ["Params", "Options", "PairGeometry", "Rates", "eos", "TABLE_III", "Space", "LINE",
+           "VECTOR"]
 
 TABLE_III = dict(tau=0.1, alpha=1.0, beta=2.0, eps=0.01, g1=1.0, g2=1.0, eta=0.01, delta=0.1,
                  theta=0.01)
@@ -159,6 +160,41 @@ class Options:
             raise InputError(f"heat_gate_tol must be >= 0, got {self.heat_gate_tol}")
 
 
+@dataclasses.dataclass(frozen=True)
+class Space:
+    """How the equations' vector products are formed. ``LINE`` (the 1D engine): r_ij, v_ij and
+    ∇W are scalars, a·b and s a are plain products. ``VECTOR`` (d ≥ 2, and the d-dimensional
+    engine in d = 1): vectors carry a trailing axis of length d; a·b sums over it and a scalar
+    s (without that axis) scales a vector. Each equation is written once with these, so that
+    its 1D form is the same arithmetic, in the same order, as its scalar form."""
+
+    vector: bool
+
+    def dot(self, a, b):
+        """a · b."""
+        return jnp.sum(a * b, axis=-1) if self.vector else a * b
+
+    def scale(self, s, a):
+        """s a for a scalar s and a vector a."""
+        return s[..., None] * a if self.vector else s * a
+
+    def div(self, a, s):
+        """a / s for a vector a and a scalar s."""
+        return a / s[..., None] if self.vector else a / s
+
+    def norm2(self, a):
+        """|a|²."""
+        return jnp.sum(a * a, axis=-1) if self.vector else a**2
+
+    def lift(self, mask):
+        """A per-pair mask broadcast against a vector."""
+        return mask[..., None] if self.vector else mask
+
+
+LINE = Space(vector=False)
+VECTOR = Space(vector=True)
+
+
 class PairGeometry(eqx.Module):
     """r_ij = x_i − x_j, W(r_ij, h) and ∂W(r_ij, h)/∂x_i of a set of pairs, and their mask
     (h = h_i, or h_ij = (h_i + h_j)/2 for ``kernel_h='h_ij'``); zero where masked."""
@@ -169,10 +205,13 @@ class PairGeometry(eqx.Module):
     dw: Array
 
 
-def _safe_div(num, den, mask):
-    """num/den where mask, 0 elsewhere, with a safe denominator (double-where)."""
+def _safe_div(num, den, mask, sp: Space | None = None):
+    """num/den where mask, 0 elsewhere, with a safe denominator (double-where); with ``sp``
+    the numerator is a vector of that space and the denominator a scalar."""
     den_safe = jnp.where(mask, den, 1.0)
-    return jnp.where(mask, num / den_safe, 0.0)
+    if sp is None:
+        return jnp.where(mask, num / den_safe, 0.0)
+    return jnp.where(sp.lift(mask), sp.div(num, den_safe), 0.0)
 
 
 def moments(weight_j, geo: PairGeometry, n_c: int):
@@ -301,14 +340,14 @@ def pecm_kernel_gradient(coef_m, geo: PairGeometry, n_c: int):
     return corrected_gradient(*coef_m, geo, n_c)
 
 
-def mu_ij(v_ij, r, h_pair, h_ij, eps, mask):
-    """μ_ij = h v_ij r_ij / (r_ij² + ε h_ij²) (definitions under eq. 12; ε as in Table III)."""
-    return _safe_div(h_pair * v_ij * r, r**2 + eps * h_ij**2, mask)
+def mu_ij(v_ij, r, h_pair, h_ij, eps, mask, sp: Space = LINE):
+    """μ_ij = h v_ij · r_ij / (|r_ij|² + ε h_ij²) (definitions under eq. 12; ε as in Table III)."""
+    return _safe_div(sp.dot(sp.scale(h_pair, v_ij), r), sp.norm2(r) + eps * h_ij**2, mask)
 
 
-def compression_gate(v_ij, r, mask):
+def compression_gate(v_ij, r, mask, sp: Space = LINE):
     """The printed switch of eqs. (11), (19), (20): active where v_ij · r_ij < 0."""
-    return mask & (v_ij * r < 0.0)
+    return mask & (sp.dot(v_ij, r) < 0.0)
 
 
 def heat_gate(mu, c_ij, tol, mask):
@@ -341,19 +380,25 @@ def zeta(h, c, div_v, g1, g2):
     return g1 * h * c + g2 * h**2 * (jnp.abs(div_v) - div_v)
 
 
-def heat_flux_sph(zeta_ij, e_ij, r, rho_ij, h_ij, eta, gate):
-    """H^SPH_ij (eq. 12, OCR-repaired) = 2 ζ_ij (e_i − e_j) r_ij / [ρ_ij (r_ij² + η h_ij²)]."""
-    return _safe_div(2.0 * zeta_ij * e_ij * r, rho_ij * (r**2 + eta * h_ij**2), gate)
+def heat_flux_sph(zeta_ij, e_ij, r, rho_ij, h_ij, eta, gate, sp: Space = LINE):
+    """H^SPH_ij (eq. 12, OCR-repaired) = 2 ζ_ij (e_i − e_j) **r**_ij / [ρ_ij (|r_ij|² + η h_ij²)]
+    (a vector in d ≥ 2; it enters eq. 15 through · ∇W)."""
+    return _safe_div(sp.scale(2.0 * zeta_ij * e_ij, r), rho_ij * (sp.norm2(r) + eta * h_ij**2),
+                     gate, sp)
 
 
-def heat_flux_pecm(zeta_ij, rho_star, e_ij, r, h_ij, eta, gate):
-    """H^PECM_ij (eq. 21, OCR-repaired) = ζ_ij ρ_* (e_i − e_j) r_ij / (r_ij² + η h_ij²)."""
-    return _safe_div(zeta_ij * rho_star * e_ij * r, r**2 + eta * h_ij**2, gate)
+def heat_flux_pecm(zeta_ij, rho_star, e_ij, r, h_ij, eta, gate, sp: Space = LINE):
+    """H^PECM_ij (eq. 21, OCR-repaired) = ζ_ij ρ_* (e_i − e_j) **r**_ij / (|r_ij|² + η h_ij²)
+    (a vector in d ≥ 2; it enters eq. 25 through · ∇W)."""
+    return _safe_div(sp.scale(zeta_ij * rho_star * e_ij, r), sp.norm2(r) + eta * h_ij**2, gate,
+                     sp)
 
 
-def velocity_factor(p_ij, r, h_ij, c_ij, rho_ij, delta, theta, mask):
-    """Φ^PECM_ij (eq. 22) = δ h_ij (p_i − p_j) r_ij / (r_ij² + θ h_ij²) / c_ij / ρ_ij."""
-    return _safe_div(delta * h_ij * p_ij * r, (r**2 + theta * h_ij**2) * c_ij * rho_ij, mask)
+def velocity_factor(p_ij, r, h_ij, c_ij, rho_ij, delta, theta, mask, sp: Space = LINE):
+    """Φ^PECM_ij (eq. 22) = δ h_ij (p_i − p_j) **r**_ij / (|r_ij|² + θ h_ij²) / c_ij / ρ_ij (a
+    velocity, a vector in d ≥ 2, added to v_ij in eqs. 23 and 25)."""
+    return _safe_div(sp.scale(delta * h_ij * p_ij, r),
+                     (sp.norm2(r) + theta * h_ij**2) * c_ij * rho_ij, mask, sp)
 
 
 def limited_difference(f_ij, g_i, g_j, r):
@@ -378,33 +423,34 @@ def limited_difference(f_ij, g_i, g_j, r):
                      0.0)
 
 
-def divergence_term(b_j, v_ij, grad_r):
-    """Pair term of (∇·v)_i = −Σ_j b_j v_ij ∇_i W^RKPM_ij (used in ζ)."""
-    return -b_j * v_ij * grad_r
+def divergence_term(b_j, v_ij, grad_r, sp: Space = LINE):
+    """Pair term of (∇·v)_i = −Σ_j b_j v_ij · ∇_i W^RKPM_ij (used in ζ)."""
+    return sp.dot(sp.scale(-b_j, v_ij), grad_r)
 
 
-def rkpm_rate_terms(m_j, pp, v_ij, pi, h_flux, grad_r):
+def rkpm_rate_terms(m_j, pp, v_ij, pi, h_flux, grad_r, sp: Space = LINE):
     """Pair terms of the RKPM discrete equations (13)–(15); ``pp`` = p_i/ρ_i² + p_j/ρ_j².
 
-    dρ_i/dt = Σ_j m_j v_ij ∇_iW^R_ij                                               (13)
+    dρ_i/dt = Σ_j m_j v_ij · ∇_iW^R_ij                                             (13)
     dv_i/dt = −Σ_j m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij) ∇_iW^R_ij                      (14)
-    de_i/dt = ½ Σ_j m_j [(p_i/ρ_i² + p_j/ρ_j² + Π_ij) v_ij + H_ij] ∇_iW^R_ij       (15)
+    de_i/dt = ½ Σ_j m_j [(p_i/ρ_i² + p_j/ρ_j² + Π_ij) v_ij + H_ij] · ∇_iW^R_ij     (15)
     """
     force = pp + pi
-    return (m_j * v_ij * grad_r, -m_j * force * grad_r,
-            0.5 * m_j * (force * v_ij + h_flux) * grad_r)
+    return (sp.dot(sp.scale(m_j, v_ij), grad_r), sp.scale(-m_j * force, grad_r),
+            sp.dot(sp.scale(0.5 * m_j, sp.scale(force, v_ij) + h_flux), grad_r))
 
 
-def pecm_rate_terms(b_j, p_i, p_j, v_ij, phi, pi1, pi2, h_flux, grad_r, grad_p):
+def pecm_rate_terms(b_j, p_i, p_j, v_ij, phi, pi1, pi2, h_flux, grad_r, grad_p,
+                    sp: Space = LINE):
     """Pair terms of the PECM discrete equations (23)–(25), without the outer ρ_i, 1/ρ_i.
 
-    dρ_i/dt = ρ_i Σ_j b_j (v_ij + Φ_ij) ∇_iW^R_ij                                   (23)
+    dρ_i/dt = ρ_i Σ_j b_j (v_ij + Φ_ij) · ∇_iW^R_ij                                 (23)
     dv_i/dt = −Σ_j b_j (p_j + Π_ij,1) ∇_iW^P_ij                                      (24)
-    de_i/dt = (1/ρ_i) Σ_j b_j [(p_i + Π_ij,2)(v_ij + Φ_ij) + H_ij] ∇_iW^R_ij         (25)
+    de_i/dt = (1/ρ_i) Σ_j b_j [(p_i + Π_ij,2)(v_ij + Φ_ij) + H_ij] · ∇_iW^R_ij       (25)
     """
     vphi = v_ij + phi
-    return (b_j * vphi * grad_r, -b_j * (p_j + pi1) * grad_p,
-            b_j * ((p_i + pi2) * vphi + h_flux) * grad_r)
+    return (sp.dot(sp.scale(b_j, vphi), grad_r), sp.scale(-b_j * (p_j + pi1), grad_p),
+            sp.dot(sp.scale(b_j, sp.scale(p_i + pi2, vphi) + h_flux), grad_r))
 
 
 class Rates(eqx.Module):

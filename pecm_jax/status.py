@@ -13,6 +13,8 @@ from __future__ import annotations
 import enum
 import math
 
+import numpy as np
+
 __all__ = ["Code", "Quantity", "report", "step_limit_report", "describe"]
 
 
@@ -69,7 +71,8 @@ def report(status, clouds=None, method: str = "") -> dict:
                    quantity=Quantity(q).label if q >= 0 else None, value=float(status.value))
         if clouds is not None and cloud >= 0:
             rep["district"] = int(clouds.district[cloud])
-            rep["x"] = float(clouds.x[cloud])
+            x = np.asarray(clouds.x[cloud], np.float64)
+            rep["x"] = float(x) if x.ndim == 0 else x.tolist()
         if method:
             rep["method"] = method
     return rep
@@ -94,7 +97,9 @@ def describe(rep: dict, *, digits: int = 6, method: bool = True) -> str:
     s = f"{who}stopped at step {rep.get('step')} (t = {g(rep.get('time', math.nan))} s): {rep.get('name')}"
     cloud = rep.get("cloud")
     if cloud is not None and cloud >= 0:
-        s += (f"; cloud {cloud} (district {rep.get('district')}, x = {g(rep.get('x', 0.0))} m), "
+        x = rep.get("x", 0.0)
+        xs = g(x) if not isinstance(x, list) else "(" + ", ".join(g(c) for c in x) + ")"
+        s += (f"; cloud {cloud} (district {rep.get('district')}, x = {xs} m), "
               f"{rep.get('quantity')} = {g(rep.get('value', math.nan))}")
     elif rep.get("quantity") and rep["code"] != Code.STEP_LIMIT:
         s += f"; {rep['quantity']} = {g(rep.get('value', math.nan))}"

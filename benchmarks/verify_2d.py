@@ -1,0 +1,113 @@
+"""Runs of the d-dimensional scenes at several spacings, scored against their exact solutions.
+
+    python benchmarks/verify_2d.py --scene noh2d --methods pecm rkpm --dx 0.08 0.04 0.02 \
+        --json docs/data/verify_2d.json --figures docs/figures
+
+Prints one row per run (clouds, steps, run and compile seconds, L1 of ρ, the radial or normal
+velocity and p, and the problem's own figures: Noh's plateau and shock radius, Sedov's shock
+radius and peak) and the observed order of L1(ρ) between successive spacings; merges the rows
+into ``--json`` (keyed by scene, method, ΔX, rotation) and writes a figure per run
+(:func:`pecm_jax.plotting_nd.field_figure`) to ``--figures``. ``--rotation`` turns a tube
+scene (sod2d). ``--precision f32`` runs in float32.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", required=True)
+    ap.add_argument("--methods", nargs="+", default=["pecm", "rkpm"])
+    ap.add_argument("--dx", nargs="+", type=float, default=None)
+    ap.add_argument("--rotation", nargs="+", type=float, default=[None])
+    ap.add_argument("--t-end", type=float, default=None)
+    ap.add_argument("--n-c", type=int, default=None)
+    ap.add_argument("--precision", choices=("f64", "f32"), default="f64")
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--figures", default=None)
+    a = ap.parse_args(argv)
+    jax.config.update("jax_enable_x64", a.precision == "f64")
+    import jax.numpy as jnp
+    from pecm_jax.driver import run
+    from pecm_jax.scheme import eos
+    from pecm_jax.scene_nd import build_nd, load_scene_nd
+    from pecm_jax.verify_nd import score
+
+    base = load_scene_nd(a.scene)
+    if a.t_end is not None:
+        base = base.replace(t_end=a.t_end)
+    if a.n_c is not None:
+        base = base.replace(n_c=a.n_c)
+    rows = []
+    dxs = a.dx or [base.dx]
+    print(f"{'scene':8s} {'method':6s} {'rot':>4s} {'dx':>8s} {'N':>7s} {'steps':>6s} "
+          f"{'run s':>8s} {'comp s':>7s} {'L1 rho':>9s} {'L1 v':>9s} {'L1 p':>9s}  extra")
+    for rot in a.rotation:
+        for method in a.methods:
+            prev = None
+            for dx in dxs:
+                sc = base if rot is None else base.replace(rotation=rot)
+                su = build_nd(sc, method, dx=dx,
+                              dtype=jnp.float64 if a.precision == "f64" else jnp.float32)
+                t0 = time.perf_counter()
+                res = run(su, on_error="return", progress=True)
+                wall = time.perf_counter() - t0
+                c = res.clouds
+                p, _ = eos(c, su.model.mats)
+                real = np.asarray(c.active & ~c.ghost)
+                s = score(sc, np.asarray(c.x)[real], np.asarray(c.v)[real],
+                          np.asarray(c.rho)[real], np.asarray(p)[real], np.asarray(c.e)[real],
+                          np.asarray(c.m)[real], res.t)
+                err = s["errors"]
+                vkey = next(k for k in ("v_r", "v_n", "v_phi") if k in err)
+                row = dict(scene=sc.name, method=method, rotation=sc.rotation, dx=dx,
+                           n=su.n_real, n_ghost=su.n_ghost, steps=res.steps, t=res.t,
+                           status=res.status["name"], run_s=res.wall_time,
+                           compile_s=res.compile_time, process_s=wall,
+                           reallocations=res.reallocations,
+                           capacity=[res.setup.model.capacity.per_cell,
+                                     res.setup.model.capacity.per_cloud],
+                           precision=a.precision, n_c=sc.n_c,
+                           **{k: v for k, v in s.items() if k not in ("errors", "kind", "t", "n")},
+                           errors=err)
+                if prev is not None:
+                    row["order_rho"] = math.log(prev["errors"]["rho"]["L1"] /
+                                                err["rho"]["L1"]) / math.log(prev["dx"] / dx)
+                extra = " ".join(f"{k}={row[k]:.4g}" for k in (
+                    "plateau", "shock_radius", "peak_density", "order_rho") if k in row)
+                print(f"{sc.name:8s} {method:6s} {sc.rotation:4.0f} {dx:8.4g} {su.n_real:7d} "
+                      f"{res.steps:6d} {res.wall_time:8.2f} {res.compile_time:7.2f} "
+                      f"{err['rho']['L1']:9.3e} {err[vkey]['L1']:9.3e} "
+                      f"{err['p']['L1']:9.3e}  {extra} [{res.status['name']}]", flush=True)
+                rows.append(row)
+                prev = row
+                if a.figures:
+                    Path(a.figures).mkdir(parents=True, exist_ok=True)
+                    from pecm_jax.plotting_nd import field_figure
+                    tag = f"{sc.name}_{method}_dx{dx:g}" + (f"_rot{sc.rotation:g}"
+                                                            if sc.rotation else "")
+                    field_figure(sc, np.asarray(c.x)[real], np.asarray(c.rho)[real],
+                                 np.asarray(p)[real], res.t, Path(a.figures) / f"{tag}.png",
+                                 f"{sc.name}, {method.upper()}, ΔX = {dx:g}, "
+                                 f"{su.n_real} clouds, t = {res.t:.3g}")
+    if a.json:
+        path = Path(a.json)
+        data = json.loads(path.read_text()) if path.exists() else {}
+        for r in rows:
+            key = f"{r['scene']}/{r['method']}/dx={r['dx']:g}/rot={r['rotation']:g}/{r['precision']}"
+            data[key] = r
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(data, indent=1, sort_keys=True))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,93 @@
+"""Figures of d-dimensional runs: the field as a coloured scatter with a colour bar, every cloud's
+radial (or normal) profile against the exact curve, and an animation of the snapshots.
+
+Not imported by ``import pecm_jax`` (it loads matplotlib).
+"""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib import animation
+
+from .exact.noh import noh
+from .exact.sedov import sedov
+
+__all__ = ["field_figure", "animate"]
+
+
+def _exact_profile(scene, t, r):
+    if scene.exact is None:
+        return None
+    kind, args = scene.exact[0], dict(scene.exact[1])
+    if kind == "noh":
+        return noh(r, t, args.get("geometry", scene.dim), gamma=args.get("gamma", 5 / 3),
+                   u0=args.get("u0", 1.0))["rho"]
+    if kind == "sedov":
+        return sedov(args.get("geometry", scene.dim), args.get("gamma", 1.4),
+                     args.get("rho0", 1.0), args.get("energy", 1.0)).sample(r, t)["rho"]
+    return None
+
+
+def field_figure(scene, x, rho, p, t, path, title=""):
+    """Three panels: ρ as a coloured scatter of the clouds (a slice |z| < ΔX in 3D), ρ of every
+    cloud against its distance from the centre with the exact curve, and p as a scatter.
+    Written to ``path`` (PNG)."""
+    x, rho, p = np.asarray(x), np.asarray(rho), np.asarray(p)
+    c = scene.centre
+    keep = np.ones(x.shape[0], bool) if x.shape[1] == 2 else np.abs(x[:, 2] - c[2]) < scene.dx
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
+    size = max(0.5, 4e4 / max(int(keep.sum()), 1) * 0.05)
+    for ax, q, name in ((axes[0], rho, "ρ"), (axes[2], p, "p")):
+        sc = ax.scatter(x[keep, 0], x[keep, 1], c=q[keep], s=size, cmap="viridis",
+                        linewidths=0)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x")
+        ax.set_ylabel("y")
+        fig.colorbar(sc, ax=ax, label=name)
+        ax.set_title(f"{name} at t = {t:.3g}" + (" (slice |z| < ΔX)" if x.shape[1] == 3 else ""))
+    r = np.linalg.norm(x - c, axis=1)
+    ax = axes[1]
+    ax.plot(r, rho, ".", ms=1.5, color="C0", label="clouds")
+    rr = np.linspace(0.0, float(r.max()), 800)
+    ex = _exact_profile(scene, t, rr)
+    if ex is not None:
+        ax.plot(rr, np.asarray(ex), "k-", lw=1.2, label="exact")
+    ax.set_xlabel("r = |x − centre|")
+    ax.set_ylabel("ρ")
+    ax.legend(loc="best")
+    ax.set_title("every cloud against the exact curve")
+    fig.suptitle(title or scene.name)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def animate(scene, snapshots, path, field="rho", fps=10):
+    """An animation (matplotlib.animation; GIF through Pillow) of ``field`` over the snapshots
+    of :func:`pecm_jax.driver.run` (``Result.snapshots``): a coloured scatter per frame with a
+    fixed colour scale."""
+    xs, qs, ts = snapshots["x"], snapshots[field], snapshots["t"]
+    fig, ax = plt.subplots(figsize=(5.5, 4.8))
+    lo, hi = float(np.nanmin(qs)), float(np.nanmax(qs))
+    size = max(0.5, 2e3 / max(xs.shape[1], 1))
+    sc = ax.scatter(xs[0][:, 0], xs[0][:, 1], c=qs[0], s=size, vmin=lo, vmax=hi,
+                    cmap="viridis", linewidths=0)
+    fig.colorbar(sc, ax=ax, label=field)
+    ax.set_aspect("equal")
+    pad = 0.05 * float(np.ptp(xs[..., 0]))
+    ax.set_xlim(float(np.min(xs[..., 0])) - pad, float(np.max(xs[..., 0])) + pad)
+    ax.set_ylim(float(np.min(xs[..., 1])) - pad, float(np.max(xs[..., 1])) + pad)
+    title = ax.set_title("")
+
+    def frame(k):
+        sc.set_offsets(xs[k][:, :2])
+        sc.set_array(qs[k])
+        title.set_text(f"{scene.name}: {field} at t = {ts[k]:.3g}")
+        return sc, title
+
+    anim = animation.FuncAnimation(fig, frame, frames=len(ts), blit=False)
+    anim.save(path, writer=animation.PillowWriter(fps=fps))
+    plt.close(fig)
+    return path

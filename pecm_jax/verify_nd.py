@@ -1,0 +1,137 @@
+"""Scores of d-dimensional runs against their scene's exact solution.
+
+:func:`score` takes the final clouds of a run of a :class:`~pecm_jax.scene_nd.SceneND` (or
+another code's particles, e.g. PySPH's, as plain arrays) and returns the volume-weighted errors
+of :mod:`pecm_jax.metrics` over the region where the exact solution applies, and the problem's
+own figures:
+
+- ``noh`` (:mod:`pecm_jax.exact.noh`): L1 of ρ, v_r, p, e over r < ``r_max``; the plateau
+  density (the volume-weighted mean over 0.25 r_s < r < 0.75 r_s, away from the wall-heating
+  core and the shock; exact ((γ+1)/(γ−1))^d: 16 in 2D, 64 in 3D) and the shock radius (where
+  the binned radial density profile falls through the mean of the plateau and the pre-shock
+  density; exact t/3);
+- ``sedov`` (:mod:`pecm_jax.exact.sedov`): L1 over r < 1.2 r_s and the shock radius (the
+  radius of the density peak of the binned profile);
+- ``gresho`` (:mod:`pecm_jax.exact.gresho`): L1 of v_φ, ρ, p over the box;
+- ``riemann``: the 1D solution along the scene's (rotated) normal
+  (:func:`pecm_jax.metrics.planar_errors`), over ``s_range`` and |tangential| < ``tangential``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .exact import solve
+from .exact.gresho import gresho
+from .exact.noh import noh
+from .exact.sedov import sedov
+from .exceptions import InputError
+from .metrics import planar_errors, radial_errors
+
+__all__ = ["score", "radial_profile"]
+
+
+def radial_profile(r, q, vol, edges):
+    """The volume-weighted mean of ``q`` in each radial bin of ``edges`` (NaN where empty)."""
+    k = np.digitize(r, edges) - 1
+    out = np.full(len(edges) - 1, np.nan)
+    for b in range(len(edges) - 1):
+        sel = k == b
+        if np.any(sel):
+            out[b] = np.sum(q[sel] * vol[sel]) / np.sum(vol[sel])
+    return out
+
+
+def _crossing(centres, prof, level, start):
+    """The first radius beyond ``start`` where ``prof`` falls through ``level`` (linear)."""
+    for b in range(len(centres) - 1):
+        if centres[b] < start or np.isnan(prof[b]) or np.isnan(prof[b + 1]):
+            continue
+        if prof[b] >= level > prof[b + 1]:
+            f = (prof[b] - level) / (prof[b] - prof[b + 1])
+            return float(centres[b] + f * (centres[b + 1] - centres[b]))
+    return math.nan
+
+
+def score(scene, x, v, rho, p, e, m, t: float) -> dict:
+    """Errors of the clouds (positions ``x`` (N, d), velocities ``v`` (N, d), ``rho``, ``p``,
+    ``e``, masses ``m``) at time ``t`` against ``scene.exact``; volumes are m/ρ."""
+    if scene.exact is None:
+        raise InputError(f"scene {scene.name!r} has no exact solution to score against")
+    kind, args = scene.exact[0], dict(scene.exact[1])
+    x, v = np.asarray(x, np.float64), np.asarray(v, np.float64)
+    rho, p, e, m = (np.asarray(a, np.float64) for a in (rho, p, e, m))
+    vol = m / rho
+    d = x.shape[1]
+    out = {"kind": kind, "t": float(t), "n": int(x.shape[0])}
+    if kind == "noh":
+        geom, gamma, u0 = args.get("geometry", d), args.get("gamma", 5 / 3), args.get("u0", 1.0)
+        r_max = args.get("r_max", 0.5)
+        fn = lambda r, tt: noh(r, tt, geom, gamma=gamma, u0=u0)
+        out["errors"] = _plain(radial_errors(x, vol, rho, v, p, e, fn, t, r_max=r_max))
+        r = np.linalg.norm(x, axis=1)
+        r_s = fn(np.zeros(1), t)["r_shock"]
+        r_s = float(np.asarray(r_s))
+        plateau = (r > 0.25 * r_s) & (r < 0.75 * r_s)
+        out["plateau"] = float(np.sum(rho[plateau] * vol[plateau]) / np.sum(vol[plateau]))
+        out["plateau_exact"] = ((gamma + 1.0) / (gamma - 1.0)) ** d
+        edges = np.linspace(0.0, 2.0 * r_s, 41)
+        cen = 0.5 * (edges[1:] + edges[:-1])
+        prof = radial_profile(r, rho, vol, edges)
+        pre = float(np.asarray(fn(np.asarray([r_s * 1.001]), t)["rho"])[0])
+        out["shock_radius"] = _crossing(cen, prof, 0.5 * (out["plateau"] + pre), 0.5 * r_s)
+        out["shock_radius_exact"] = r_s
+    elif kind == "sedov":
+        geom, gamma = args.get("geometry", d), args.get("gamma", 1.4)
+        sol = sedov(geom, gamma, args.get("rho0", 1.0), args.get("energy", 1.0))
+        r_s = float(sol.shock_radius(t))
+        out["errors"] = _plain(radial_errors(x, vol, rho, v, p, e, sol.sample, t,
+                                             r_max=1.2 * r_s))
+        r = np.linalg.norm(x, axis=1)
+        edges = np.linspace(0.0, 1.5 * r_s, 61)
+        cen = 0.5 * (edges[1:] + edges[:-1])
+        prof = radial_profile(r, rho, vol, edges)
+        out["shock_radius"] = float(cen[int(np.nanargmax(prof))])
+        out["shock_radius_exact"] = r_s
+        out["peak_density"] = float(np.nanmax(prof))
+        out["peak_density_exact"] = (gamma + 1.0) / (gamma - 1.0)
+    elif kind == "gresho":
+        g = gresho(x, centre=tuple(args.get("centre", (0.5, 0.5))),
+                   gamma=args.get("gamma", 5 / 3), box=args.get("box", 1.0))
+        dx_ = x - np.asarray(args.get("centre", (0.5, 0.5)))
+        box = args.get("box", 1.0)
+        if box is not None:
+            dx_ = dx_ - box * np.round(dx_ / box)
+        rr = np.linalg.norm(dx_, axis=1)
+        unit_t = np.stack([-dx_[:, 1], dx_[:, 0]], axis=1) / np.maximum(rr, 1e-300)[:, None]
+        v_phi = np.sum(v * unit_t, axis=1)
+        w = vol / np.sum(vol)
+        out["errors"] = {
+            "v_phi": {"L1": float(np.sum(w * np.abs(v_phi - g["v_phi"])))},
+            "rho": {"L1": float(np.sum(w * np.abs(rho - g["rho"])))},
+            "p": {"L1": float(np.sum(w * np.abs(p - g["p"])))}}
+    elif kind == "riemann":
+        rs = scene.regions
+        left, right = rs[0], rs[1]
+        sol = solve(left.material, left.rho, 0.0, left.p, right.material, right.rho, 0.0,
+                    right.p)
+        th = math.radians(scene.rotation)
+        n0 = np.asarray(args.get("normal", (1.0, 0.0)), np.float64)
+        rot = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+        n = rot @ n0
+        tvec = np.array([-n[1], n[0]])
+        c = scene.centre
+        tang = np.abs((x - c) @ tvec)
+        valid = tang < args.get("tangential", 0.2)
+        s_range = tuple(args.get("s_range", (-0.4, 0.4)))
+        out["errors"] = _plain(planar_errors(x, vol, rho, v, p, e, sol, t, normal=tuple(n),
+                                             origin=tuple(c), region=s_range, valid=valid))
+    else:
+        raise InputError(f"unknown exact kind {kind!r}")
+    return out
+
+
+def _plain(err):
+    return {f: {k: float(val) for k, val in d.items()} for f, d in err.items()}

@@ -1,0 +1,215 @@
+"""The d-dimensional pair engine (pecm_jax.engine_nd) and runs of d-dimensional scenes.
+
+- in d = 1 it reproduces the 1D window engine's rates to round-off (its golden check);
+- in 2D: a uniform state has zero rates, the n_c = 1 correction makes the continuity equation
+  exact for a linear velocity field, the rates of a rotated cloud are the rotated rates;
+- runs: the capacity grows without dropping a pair (the same state as a run sized from the
+  start), bad scenes and options are refused with the reason.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pecm_jax.cells import CellCapacity, allocate_cells, find_neighbours
+from pecm_jax.driver import run
+from pecm_jax.engine import evaluate_rates
+from pecm_jax.engine_nd import evaluate_rates_nd
+from pecm_jax.exceptions import InputError
+from pecm_jax.integrate import ModelND
+from pecm_jax.kernels import get_kernel
+from pecm_jax.materials import Material
+from pecm_jax.neighbours import find_pairs
+from pecm_jax.scene import build, load_scene
+from pecm_jax.scene_nd import SceneNDError, build_nd, load_scene_nd, scene_nd_from_dict
+from pecm_jax.scheme import Options, Params
+from pecm_jax.state import Clouds, MaterialTable
+
+
+def _rates_1d_and_nd(name, method, n_c):
+    su = build(load_scene(name), method)
+    opts = dataclasses.replace(su.model.opts, n_c=n_c)
+    cl = su.clouds
+    support = get_kernel(opts.kernel).support
+    pairs = find_pairs(cl.x, cl.h, cl.active, su.model.capacity, support, opts.kernel_h)
+    r1 = evaluate_rates(cl, pairs, su.model.mats, su.params, opts)
+    cn = eqx.tree_at(lambda c: (c.x, c.v), cl, (cl.x[:, None], cl.v[:, None]))
+    cap = allocate_cells(cn.x, cn.h, cn.active, support, opts.kernel_h)
+    table = find_neighbours(cn.x, cn.h, cn.active, cap, support, opts.kernel_h)
+    r2 = evaluate_rates_nd(cn, table, su.model.mats, su.params, opts)
+    return cl, r1, r2
+
+
+CASES_1D = [("sod", "pecm", 0), ("model2", "rkpm", 1)]
+CASES_1D_SLOW = [("sod", "pecm", 1), ("sod", "rkpm", 0), ("noh", "pecm", 1), ("noh", "rkpm", 1),
+                 ("model2", "pecm", 0)]
+
+
+@pytest.mark.parametrize("name,method,n_c", CASES_1D + [pytest.param(*c, marks=pytest.mark.slow)
+                                                        for c in CASES_1D_SLOW])
+def test_d1_reproduces_the_1d_engine(name, method, n_c):
+    """The d-dimensional engine in d = 1 (a cell list, the vector forms of eqs. 13–15 and
+    23–25, the (d + 1) × (d + 1) correction) gives the 1D window engine's rates to 1e-12 of
+    their scale, on the shipped scenes as built (ghost clouds included)."""
+    cl, r1, r2 = _rates_1d_and_nd(name, method, n_c)
+    act = np.asarray(cl.active)
+    for k in ("rho", "v", "e", "h"):
+        a = np.asarray(getattr(r1, k))[act]
+        b = np.asarray(getattr(r2, k)).reshape(-1)[act]
+        scale = max(float(np.max(np.abs(a))), 1e-300)
+        assert np.max(np.abs(a - b)) <= 1e-12 * scale, (k, np.max(np.abs(a - b)) / scale)
+    assert int(r1.fallback) == int(r2.fallback)
+
+
+def _periodic_lattice(n, jitter=0.0, seed=0):
+    dx = 1.0 / n
+    g = (np.arange(n) + 0.5) * dx
+    x = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+    if jitter:
+        x = x + jitter * dx * np.random.default_rng(seed).uniform(-1, 1, x.shape)
+    return x, dx
+
+
+def _clouds(x, v, rho, e, h, dx):
+    n = x.shape[0]
+    f = lambda a: jnp.asarray(a, jnp.float64)
+    return Clouds(x=f(x), v=f(v), rho=f(rho), e=f(e), h=f(h), m=f(rho * dx * dx),
+                  material=jnp.zeros(n, jnp.int32), district=jnp.zeros(n, jnp.int32),
+                  ghost=jnp.zeros(n, bool), active=jnp.ones(n, bool))
+
+
+def _rates_2d(cl, opts, params=None, box=((0.0, 1.0), (0.0, 1.0))):
+    mats = MaterialTable.from_materials([Material(gamma=1.4)])
+    support = get_kernel(opts.kernel).support
+    cap = allocate_cells(cl.x, cl.h, cl.active, support, opts.kernel_h, box)
+    return _RATES_2D(cl, mats, params or Params.make(), cap, opts, box)
+
+
+def _rates_jit(cl, mats, params, cap, opts, box):
+    support = get_kernel(opts.kernel).support
+    table = find_neighbours(cl.x, cl.h, cl.active, cap, support, opts.kernel_h, box)
+    return evaluate_rates_nd(cl, table, mats, params, opts, box=box)
+
+
+_RATES_2D = jax.jit(_rates_jit, static_argnums=(3, 4, 5))
+
+
+@pytest.mark.parametrize("method", ["pecm", "rkpm"])
+def test_uniform_state_has_zero_rates_2d(method):
+    """A uniform state at rest on a periodic square lattice: every rate vanishes (the 2D form
+    of the paper's Model 2 check), to round-off of the pressure scale."""
+    x, dx = _periodic_lattice(16)
+    n = x.shape[0]
+    cl = _clouds(x, np.zeros((n, 2)), np.ones(n), np.full(n, 2.5), np.full(n, 1.5 * dx), dx)
+    r = _rates_2d(cl, Options(method=method))
+    for k in ("rho", "v", "e"):
+        assert float(jnp.max(jnp.abs(getattr(r, k)))) < 1e-11, k
+
+
+@pytest.mark.parametrize("method,n_c", [("pecm", 1), ("rkpm", 0)])
+def test_rates_are_galilean_invariant(method, n_c):
+    """A state and the same state moving at a uniform velocity U have the same dρ/dt, dv/dt
+    and de/dt (every term reads velocity differences only), on a jittered lattice in free
+    space (boundary clouds included), to round-off."""
+    x, dx = _periodic_lattice(12, jitter=0.3)
+    n = x.shape[0]
+    rng = np.random.default_rng(1)
+    v = 0.2 * rng.standard_normal((n, 2))
+    rho, e = 1.0 + 0.1 * rng.uniform(size=n), 2.0 + 0.5 * rng.uniform(size=n)
+    h = np.full(n, 1.5 * dx)
+    opts = Options(method=method, n_c=n_c)
+    r0 = _rates_2d(_clouds(x, v, rho, e, h, dx), opts, box=None)
+    r1 = _rates_2d(_clouds(x, v + np.array([3.0, -2.0]), rho, e, h, dx), opts, box=None)
+    for k in ("rho", "v", "e"):
+        a, b = np.asarray(getattr(r0, k)), np.asarray(getattr(r1, k))
+        assert np.max(np.abs(a - b)) <= 1e-11 * np.max(np.abs(a)), k
+
+
+def test_rates_rotate_with_the_cloud():
+    """The rates of a state turned by 90° about the centre (each cloud at R x with velocity
+    R v) are the turned rates R dv/dt and the same dρ/dt: Noh's inflow, every vector component
+    in its place."""
+    su = build_nd(load_scene_nd("noh2d"), "pecm", dx=0.1)
+    cl = su.clouds
+    rot = np.array([[0.0, -1.0], [1.0, 0.0]])
+    x = np.asarray(cl.x)
+    xr = x @ rot.T
+    opts = su.model.opts
+    r = _rates_2d(cl, opts, su.params, box=None)
+    cl2 = eqx.tree_at(lambda c: (c.x, c.v), cl, (jnp.asarray(xr), cl.v @ jnp.asarray(rot).T))
+    r2 = _rates_2d(cl2, opts, su.params, box=None)
+    dv, dv2 = np.asarray(r.v), np.asarray(r2.v)
+    np.testing.assert_allclose(dv2, dv @ rot.T, atol=1e-12 * np.abs(dv).max())
+    np.testing.assert_allclose(np.asarray(r2.rho), np.asarray(r.rho),
+                               atol=1e-12 * np.abs(np.asarray(r.rho)).max())
+
+
+@pytest.mark.slow
+def test_capacity_grows_without_dropping_pairs():
+    """A Noh run started from a capacity of one cloud per cell grows it through the driver's
+    reallocations and ends in the same state as the run sized from the start (to round-off:
+    the wider table sums its rows in another order)."""
+    su = build_nd(load_scene_nd("noh2d").replace(t_end=0.05), "pecm", dx=0.1)
+    tiny = dataclasses.replace(su, model=dataclasses.replace(su.model,
+                                                             capacity=CellCapacity(1, 1)))
+    a = run(tiny, allocate=False, progress=False)
+    b = run(su, progress=False)
+    assert a.reallocations >= 1 and a.setup.model.capacity != CellCapacity(1, 1)
+    assert a.steps == b.steps
+    for k in ("x", "v", "rho", "e", "h"):       # a wider table sums in another order
+        np.testing.assert_allclose(np.asarray(getattr(a.clouds, k)),
+                                   np.asarray(getattr(b.clouds, k)), rtol=1e-12, atol=1e-14)
+
+
+SCENE = dict(dim=2, t_end=0.1, lattice={"kind": "square", "dx": 0.1},
+             domain={"lo": [0.0, 0.0], "hi": [1.0, 1.0], "boundary": "free"},
+             region=[{"name": "a", "shape": {"kind": "rectangle", "lo": [0.0, 0.0],
+                                             "hi": [1.0, 1.0]},
+                      "material": {"eos": "ideal_gas", "gamma": 1.4}, "rho": 1.0, "p": 1.0}])
+
+
+def _scene(**kw):
+    d = {**SCENE, **kw}
+    return scene_nd_from_dict(d, source="test.toml")
+
+
+def test_bad_scenes_are_refused_with_the_reason():
+    over = dict(SCENE["region"][0], name="b")
+    with pytest.raises(SceneNDError, match="overlap"):
+        build_nd(_scene(region=SCENE["region"] + [over]))
+    with pytest.raises(SceneNDError, match="unknown boundary kind"):
+        _scene(domain={**SCENE["domain"], "boundary": "sticky"})
+    with pytest.raises(SceneNDError, match="not built yet"):
+        _scene(domain={**SCENE["domain"], "boundary": "wall"})
+    with pytest.raises(SceneNDError, match="whole number of lattice rows"):
+        build_nd(_scene(domain={"lo": [0.0, 0.0], "hi": [1.05, 1.0], "boundary": "periodic"},
+                        region=[dict(SCENE["region"][0], shape={"kind": "rectangle",
+                                                                 "lo": [0.0, 0.0],
+                                                                 "hi": [1.05, 1.0]})]))
+    gap = dict(SCENE["region"][0], shape={"kind": "rectangle", "lo": [0.0, 0.0],
+                                          "hi": [0.5, 1.0]})
+    with pytest.raises(SceneNDError, match="gap"):
+        build_nd(_scene(region=[gap]))
+    with pytest.raises(SceneNDError, match="test.toml"):
+        _scene(lattice={"kind": "square", "dx": -1.0})
+
+
+def test_one_dimensional_options_are_refused_in_2d():
+    su = build_nd(_scene())
+    with pytest.raises(InputError, match="one-dimensional"):
+        dataclasses.replace(su.model, opts=Options(method="pecm", terms="godunov",
+                                                   kernel_h="h_ij"))
+    with pytest.raises(InputError, match="one-dimensional"):
+        build_nd(_scene(), options={"reconstruct": "van_leer"})
+    with pytest.raises(InputError, match="2-dimensional"):
+        m = ModelND(mats=su.model.mats, t_end=su.model.t_end, opts=su.model.opts,
+                    capacity=CellCapacity(4, 8), n_clouds=4, dim=2)
+        c1 = eqx.tree_at(lambda c: (c.x, c.v), su.clouds, (su.clouds.x[:, :1],
+                                                            su.clouds.v[:, :1]))
+        m.stage_rates(c1, su.params)
