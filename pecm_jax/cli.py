@@ -17,10 +17,13 @@ import argparse
 import dataclasses
 import json
 import sys
+import tomllib
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import matplotlib.pyplot as plt
+import numpy as np
 
 from . import cache
 from .calibrate import DEFAULT_NAMES, OPTIONAL_NAMES, calibrate, save_params
@@ -33,9 +36,13 @@ from .order import member_errors, observed_order, order_table, resolution_setups
 from .paper import CASES, reproduce
 from .plotting import plot_order, plot_result
 from .presets import PRESETS, describe_presets, get_preset
+from .plotting_nd import field_figure
 from .scene import build, list_scenes, load_scene
+from .scene_nd import build_nd, list_scenes_nd, load_scene_nd
 from .smooth import get_smooth, is_smooth
 from .sweep import sweep
+from .verify_nd import score
+from .vtk import write_series
 
 __all__ = ["main", "make_parser", "add_preset_arg", "EXIT_INPUT", "EXIT_STOPPED",
            "EXIT_FAILED"]
@@ -67,6 +74,9 @@ def _cmd_scenes(args):
     for name in list_scenes():
         sc = load_scene(name)
         print(f"{name:10s} t_end={sc.t_end:<8.3g} dx={sc.dx:<8.3g} {sc.description}")
+    for name in list_scenes_nd():
+        sc = load_scene_nd(name)
+        print(f"{name:10s} t_end={sc.t_end:<8.3g} dx={sc.dx:<8.3g} [{sc.dim}D] {sc.description}")
     return 0
 
 
@@ -75,7 +85,75 @@ def _cmd_presets(args):
     return 0
 
 
+def _is_nd(scene: str) -> bool:
+    """A shipped d-dimensional scene's name, or a .toml file with ``dim`` at its top."""
+    if scene in list_scenes_nd():
+        return True
+    path = Path(scene)
+    if path.suffix == ".toml" and path.exists():
+        try:
+            return "dim" in tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError:
+            return False
+    return False
+
+
+def _cmd_run_nd(args):
+    sc = load_scene_nd(args.scene)
+    params = read_json_table(args.params, "params", "--params")
+    if params:
+        sc = sc.replace(params=params)
+    if args.t_end is not None:
+        sc = sc.replace(t_end=args.t_end)
+    if args.preset not in (None, "paper"):
+        raise InputError(f"pecm-jax run: preset {args.preset!r} is one-dimensional; a "
+                         f"{sc.dim}D scene runs the paper's PECM or RKPM")
+    setup = build_nd(sc, args.method, dx=args.dx, check=not args.no_check,
+                     dtype=jnp.float64 if args.precision == "f64" else jnp.float32,
+                     options=read_json_table(args.options, "options", "--options"))
+    print(f"{sc.name}: {args.method.upper()} in {sc.dim}D, {setup.n_real} clouds "
+          f"(+{setup.n_ghost} ghosts), {sc.lattice} lattice dx={setup.scene.dx:.4g}, "
+          f"t_end={sc.t_end:.4g}, {args.precision}")
+    res = run(setup, snapshot_every=args.snapshot_every, progress=not args.quiet,
+              on_error="return")
+    cap = res.setup.model.capacity
+    print(f"steps={res.steps} t={res.t:.6g} wall={res.wall_time:.3f}s compile={res.compile_time:.2f}s "
+          f"capacity={cap.per_cell}/cell {cap.per_cloud}/cloud "
+          f"(reallocations {res.reallocations}) status={describe(res.status)}")
+    if res.fallback_steps:
+        print(f"n_c = 1 fell back to n_c = 0 (a singular moment matrix) in {res.fallback_steps} "
+              f"steps, at most {res.fallback_max} clouds at once")
+    f = res.fields()
+    if sc.exact is not None:
+        s = score(sc, f["x"], f["v"], f["rho"], f["p"], f["e"], f["m"], res.t)
+        print("volume-weighted L1 error: " + "  ".join(
+            f"{k}={v['L1']:.3e}" for k, v in s["errors"].items()))
+        extra = {k: s[k] for k in ("plateau", "plateau_exact", "shock_radius",
+                                   "shock_radius_exact", "peak_density") if k in s}
+        if extra:
+            print("  ".join(f"{k}={v:.4g}" for k, v in extra.items()))
+    if args.out:
+        np.savez(args.out, **f)
+        print(f"wrote {args.out}")
+    if args.plot:
+        field_figure(sc, f["x"], f["rho"], f["p"], res.t, args.plot,
+                     f"{sc.name}, {args.method.upper()}, {setup.n_real} clouds, t = {res.t:.3g}")
+        print(f"wrote {args.plot}")
+    if args.vtk:
+        frames = [(res.t, f["x"], {k: f[k] for k in ("rho", "p", "e", "h", "v")})]
+        if res.snapshots is not None:
+            sn = res.snapshots
+            frames = [(float(sn["t"][k]), sn["x"][k], {q: sn[q][k] for q in ("rho", "e", "h", "v")})
+                      for k in range(len(sn["t"]))]
+        print(f"wrote {write_series(args.vtk, frames, sc.name)}")
+    return 0 if res.ok else EXIT_STOPPED
+
+
 def _cmd_run(args):
+    if _is_nd(args.scene):
+        return _cmd_run_nd(args)
+    if args.vtk:
+        raise InputError("pecm-jax run: --vtk writes the point data of a 2D or 3D scene")
     sc = load_scene(args.scene)
     setup = build(sc, args.method, dx=args.dx, t_end=args.t_end, precision=args.precision,
                   params=read_json_table(args.params, "params", "--params"),
@@ -272,6 +350,8 @@ def make_parser():
     r.add_argument("--snapshot-every", type=int, default=None, help="save the state every k steps")
     r.add_argument("--out", default=None, help="write the result .npz (+ .json sidecar)")
     r.add_argument("--plot", default=None, help="write a figure (.png)")
+    r.add_argument("--vtk", default=None, help="(2D/3D scenes) write ParaView point data "
+                   "(.vtu, a .pvd series with --snapshot-every) to this directory")
     r.add_argument("--no-check", action="store_true", help="switch runtime diagnostics off")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(fn=_cmd_run)

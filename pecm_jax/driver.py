@@ -183,6 +183,12 @@ class Driven:
 LAYOUTS = ("single", "vmap", "sequence")
 
 
+def _fits(model) -> bool:
+    """A grown capacity within its memory bound: :data:`MAX_EXTRA` extra pairs (1D), or
+    :data:`pecm_jax.cells.MAX_TABLE` table entries (:meth:`ModelND.fits`)."""
+    return model.fits() if isinstance(model, ModelND) else model.n_extra <= MAX_EXTRA
+
+
 def drive(carry, model, params, *, limit, chunk_steps: int = 500, block: int = 50,
           save: bool = False, layout: str = "single", max_reallocations: int = 8,
           bar=None, halt: Callable | None = None, on_chunk: Callable | None = None) -> Driven:
@@ -226,10 +232,10 @@ def drive(carry, model, params, *, limit, chunk_steps: int = 500, block: int = 5
             if seq:
                 grown = tuple(m.reallocated(int(n)) if o else m
                               for m, o, n in zip(model, over, need))
-                fits = all(m.fits() for m in grown)
+                fits = all(_fits(m) for m in grown)
             else:
                 grown = model.reallocated(int(np.max(np.where(over, need, 0))))
-                fits = grown.fits()
+                fits = _fits(grown)
             if fits:
                 realloc += 1
                 model = grown

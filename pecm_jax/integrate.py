@@ -34,7 +34,7 @@ from .engine import PAIR_ADJOINTS, PAIR_LOOPS, evaluate_rates
 from .engine_nd import check_options_nd, evaluate_rates_nd
 from .exceptions import InputError
 from .kernels import get_kernel
-from .neighbours import MAX_EXTRA, Capacity, find_pairs, uniform
+from .neighbours import Capacity, find_pairs, uniform
 from .registry import scheme_for
 from .scheme import Options, Params, eos
 from .schemes import Scheme
@@ -108,10 +108,6 @@ class Model(eqx.Module):
     def reallocated(self, need: int) -> "Model":
         """This model with room for ``need`` extra pairs (and headroom)."""
         return dataclasses.replace(self, n_extra=self.capacity.grown(need).n_extra)
-
-    def fits(self) -> bool:
-        """The capacity is within the memory bound (:data:`pecm_jax.neighbours.MAX_EXTRA`)."""
-        return self.n_extra <= MAX_EXTRA
 
     def stage_rates(self, at: Clouds, params: Params):
         """The neighbour pairs of ``at`` and the rates over them: (rates, overflow, the first

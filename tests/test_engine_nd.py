@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 
 from pecm_jax.cells import CellCapacity, allocate_cells, find_neighbours
-from pecm_jax.driver import run
+from pecm_jax.driver import initial_capacity, run
 from pecm_jax.engine import evaluate_rates
 from pecm_jax.engine_nd import evaluate_rates_nd
 from pecm_jax.exceptions import InputError
-from pecm_jax.integrate import ModelND
+from pecm_jax.integrate import ModelND, advance, init_carry
 from pecm_jax.kernels import get_kernel
 from pecm_jax.materials import Material
 from pecm_jax.neighbours import find_pairs
@@ -213,3 +213,27 @@ def test_one_dimensional_options_are_refused_in_2d():
         c1 = eqx.tree_at(lambda c: (c.x, c.v), su.clouds, (su.clouds.x[:, :1],
                                                             su.clouds.v[:, :1]))
         m.stage_rates(c1, su.params)
+
+
+@pytest.mark.slow
+def test_gradient_through_a_2d_run_matches_central_differences():
+    """jax.grad of a loss of a short 2D Noh run (100 clouds, 6 steps) with respect to α and β
+    of Table III agrees with central differences (rtol 1e-5): the cell list, the pair passes
+    and the steps differentiate, and the padded slots give no NaN."""
+    su = build_nd(load_scene_nd("noh2d").replace(t_end=0.5), "pecm", dx=0.2)
+    model = initial_capacity(su.model, su.clouds)
+    carry0 = init_carry(su.clouds)
+
+    def loss(ab):
+        prm = dataclasses.replace(su.params, alpha=ab[0], beta=ab[1])
+        c, _ = advance(carry0, model, prm, 1, 6)
+        return jnp.sum(c.clouds.m * c.clouds.e) + jnp.sum(c.clouds.rho ** 2)
+
+    ab = jnp.asarray([1.0, 2.0])
+    g = jax.jit(jax.grad(loss))(ab)
+    f = jax.jit(loss)
+    eps = 1e-5
+    fd = [(f(ab.at[k].add(eps)) - f(ab.at[k].add(-eps))) / (2 * eps) for k in range(2)]
+    assert np.all(np.isfinite(np.asarray(g)))
+    np.testing.assert_allclose(np.asarray(g), np.asarray(fd), rtol=1e-5)
+    assert abs(float(g[0])) > 0.0
