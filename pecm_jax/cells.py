@@ -45,7 +45,8 @@ from jaxtyping import Array, Bool, Int
 from .exceptions import InputError
 
 __all__ = ["CellCapacity", "NeighbourTable", "find_neighbours", "allocate_cells",
-           "brute_force_pairs", "table_pairs", "MAX_TABLE"]
+           "brute_force_pairs", "table_pairs", "MAX_TABLE", "GatherCapacity", "find_gather",
+           "allocate_gather", "MAX_CANDIDATES", "STENCIL_MAX"]
 
 # The candidate scan's temporaries per block of clouds (rows × candidates), a few dozen bytes
 # each: the scan goes through the clouds in blocks of about this many entries.
@@ -321,3 +322,178 @@ def brute_force_pairs(x, h, active, support: float = 2.0, kernel_h: str = "h_i",
         rad = _radius(h[:, None], h[None, :], support, kernel_h)
         m = act[:, None] & act[None, :] & (dist2 < rad * rad)
     return np.nonzero(m)
+
+
+# ----- the gather search: a stencil per cloud, candidates in one ragged list --------------------
+
+#: the largest candidate list :func:`find_gather` may allocate (entries)
+MAX_CANDIDATES = 1 << 25
+
+
+@dataclasses.dataclass(frozen=True)
+class GatherCapacity:
+    """Static capacity of :func:`find_gather`: ``candidates`` slots of the ragged candidate list
+    (all clouds together), ``per_cloud`` table slots per cloud and the largest ``stencil``
+    half-width (in cells) a cloud may need."""
+
+    candidates: int
+    per_cloud: int
+    stencil: int
+
+    def __post_init__(self):
+        for key in ("candidates", "per_cloud", "stencil"):
+            val = getattr(self, key)
+            if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 1:
+                raise InputError(f"gather capacity {key} must be an integer >= 1, got {val!r}")
+            object.__setattr__(self, key, int(val))
+        if self.stencil > STENCIL_MAX:
+            raise InputError(f"gather capacity stencil must be <= {STENCIL_MAX}, got "
+                             f"{self.stencil}")
+
+    def grown(self, need_candidates: int, need_cloud: int, need_stencil: int,
+              factor: float = 1.25) -> "GatherCapacity":
+        """A capacity holding the needs with headroom (never below the present one)."""
+        up = lambda need, have: max(have, int(math.ceil(factor * max(int(need), 1) / 4.0)) * 4)
+        return GatherCapacity(up(need_candidates, self.candidates),
+                              up(need_cloud, self.per_cloud),
+                              min(STENCIL_MAX, max(self.stencil, int(need_stencil))))
+
+    def entries(self, n: int) -> int:
+        return max(int(n) * self.per_cloud, self.candidates)
+
+
+#: the largest stencil half-width of the gather search: the widest spread of reaches it takes
+#: is STENCIL_MAX : 1
+STENCIL_MAX = 63
+
+
+def find_gather(x, h, active, capacity: GatherCapacity, support: float = 2.0):
+    """The gather neighbours of every cloud, |**r**_ij| < support · h_i (the self pair
+    included), in free space (jittable; ``capacity`` and ``support`` static), as a
+    :class:`NeighbourTable` (``sees`` marks them all; ``seen`` those where j's kernel reaches i
+    too; ``need_cell`` holds the candidates needed, ``need_cloud`` the table slots).
+
+    Where the smoothing lengths vary (a shock compresses the clouds ×16 behind it, and their h
+    by 4), a cell list sized by the largest reach makes every cloud scan the 3^d cells of that
+    reach: a compressed cloud then tests some 9 × 144 candidates for its ~20 neighbours. Here the
+    cells have the side of the *smallest* reach, and each cloud scans the cells within its own
+    reach: s_i = ⌈reach_i / cell⌉ cells either way along each axis. With the cells' ids
+    row-major (x fastest) and the clouds sorted by id, each row of a cloud's stencil is one
+    contiguous run of the sorted clouds, found by two bisections; the runs of all clouds are
+    laid end to end in one ragged candidate list of static length ``capacity.candidates``, so
+    the work follows the candidates that exist. Overflow (more candidates, table slots or
+    stencil cells than the capacity) is flagged with the counts needed, never dropped silently.
+    Periodic axes are not supported (:func:`find_neighbours` takes them). Returns the table
+    and the stencil half-width needed."""
+    n, d, _ = _check_static(x, h, active, None, "h_i")
+    S = capacity.stencil
+    ityp = jnp.int64 if jax.config.jax_enable_x64 else jnp.int32
+    imax = jnp.iinfo(ityp).max
+    act = active & jnp.all(jnp.isfinite(x), axis=-1) & jnp.isfinite(h) & (h > 0.0)
+    big = jnp.asarray(jnp.finfo(x.dtype).max, x.dtype)
+    reach = support * h
+    cell = jnp.min(jnp.where(act, reach, big)) * (1.0 + 8.0 * jnp.finfo(x.dtype).eps)
+    cell = jnp.where(jnp.any(act), cell, 1.0)
+    s_i = jnp.where(act, jnp.ceil(reach / cell), 0).astype(jnp.int32)
+    need_stencil = jnp.max(s_i)
+    s_i = jnp.minimum(s_i, S)
+    coords, ncell = [], []
+    for a in range(d):
+        lo = jnp.min(jnp.where(act, x[:, a], big))
+        lo = jnp.where(jnp.any(act), lo, 0.0)
+        ca = jnp.floor((jnp.where(act, x[:, a], lo) - lo) / cell)
+        coords.append(ca)
+        ncell.append(jnp.max(jnp.where(act, ca, 0.0)) + 1.0)
+    total = 1.0
+    for na in ncell:
+        total = total * na
+    id_over = total >= 0.5 * float(imax)
+    ci = [jnp.where(act, c, 0.0).astype(ityp) for c in coords]
+    ni = [jnp.where(id_over, 1, na.astype(ityp)) for na in ncell]
+    strides = [jnp.asarray(1, ityp)]
+    for a in range(1, d):
+        strides.append(strides[-1] * ni[a - 1])
+    key = jnp.where(act, sum(c * s for c, s in zip(ci, strides)), imax)
+    order = jnp.argsort(key)
+    skey = key[order]
+
+    # the rows of each cloud's stencil: offsets along the axes after x (R of them), and the x
+    # range of each row; (N, R) arrays, cloud-major
+    rows = np.asarray(list(itertools.product(range(-S, S + 1), repeat=d - 1)),
+                      np.int64).reshape(-1, d - 1) if d > 1 else np.zeros((1, 0), np.int64)
+    n_rows = rows.shape[0]
+    ok = jnp.broadcast_to(act[:, None], (n, n_rows))
+    base = jnp.zeros((n, n_rows), ityp)
+    for a in range(1, d):
+        o = jnp.asarray(rows[:, a - 1], ityp)[None, :]
+        c = ci[a][:, None] + o
+        ok = ok & (c >= 0) & (c < ni[a]) & (jnp.abs(o) <= s_i[:, None])
+        base = base + c * strides[a]
+    x_lo = jnp.maximum(ci[0] - s_i, 0)[:, None]
+    x_hi = jnp.minimum(ci[0] + s_i, ni[0] - 1)[:, None]
+    lo_s = jnp.searchsorted(skey, (base + x_lo).reshape(-1), side="left").astype(jnp.int32)
+    hi_s = jnp.searchsorted(skey, (base + x_hi).reshape(-1), side="right").astype(jnp.int32)
+    start = lo_s
+    length = jnp.where(ok.reshape(-1), hi_s - lo_s, 0)
+    cum = jnp.cumsum(length.astype(ityp))
+    need_cand = cum[-1]
+    cap_c = capacity.candidates
+    pos = jnp.arange(cap_c, dtype=ityp)
+    seg = jnp.minimum(jnp.searchsorted(cum, pos, side="right"), start.shape[0] - 1)
+    valid = pos < need_cand
+    j_s = start[seg].astype(ityp) + pos - (cum[seg] - length[seg].astype(ityp))
+    j = order[jnp.clip(j_s, 0, n - 1)].astype(jnp.int32)
+    i = (seg // n_rows).astype(jnp.int32)
+    r = x[i] - x[j]
+    dist2 = jnp.sum(r * r, axis=-1)
+    keep = valid & act[j] & (dist2 < reach[i] * reach[i])
+    count = jax.ops.segment_sum(keep.astype(jnp.int32), i, num_segments=n)
+    first = jnp.cumsum(count) - count
+    rank = jnp.cumsum(keep.astype(jnp.int32)) - 1 - first[i]
+    per_cloud = capacity.per_cloud
+    dest = jnp.where(keep & (rank < per_cloud), rank, per_cloud)
+    idx = jnp.full((n, per_cloud + 1), n, jnp.int32).at[i, dest].set(j)[:, :per_cloud]
+    seen_pair = keep & (dist2 < reach[j] * reach[j])
+    seen = jnp.zeros((n, per_cloud + 1), bool).at[i, dest].set(seen_pair)[:, :per_cloud]
+    sees = idx < n
+    need_cloud = jnp.max(count).astype(jnp.int32)
+    over_c = need_cand > cap_c
+    over_k = need_cloud > per_cloud
+    over_s = need_stencil > S
+    overflow = over_c | over_k | over_s | id_over
+    first_over = jnp.argmax(jnp.where(act, jnp.where(over_s, s_i, count), -1)).astype(jnp.int32)
+    return NeighbourTable(
+        idx=idx, sees=sees, seen=seen, count=count, overflow=overflow,
+        need_cell=jnp.minimum(need_cand, jnp.iinfo(jnp.int32).max).astype(jnp.int32),
+        need_cloud=need_cloud, short_period=jnp.asarray(False), id_overflow=id_over,
+        first_overflow=first_over, per_cell=cap_c, per_cloud=per_cloud), need_stencil
+
+
+def allocate_gather(x, h, active, support: float = 2.0, headroom: float = 1.25
+                    ) -> GatherCapacity:
+    """The gather capacity for a state (outside jit): ``headroom`` × its needs. Raises
+    :class:`~pecm_jax.exceptions.InputError` when the reaches spread wider than
+    :data:`STENCIL_MAX` : 1, the cell ids overflow, or the lists exceed their memory bounds."""
+    x, h, active = jnp.asarray(x), jnp.asarray(h), jnp.asarray(active)
+    n = x.shape[0]
+    cap = GatherCapacity(max(n, 1), 1, 1)
+    for _ in range(3):
+        t, s_need = _gather_jit(x, h, active, cap, float(support))
+        if bool(t.id_overflow):
+            raise InputError("the clouds spread over more cells than the cell ids can count; "
+                             "turn on float64 (x64) or bound the domain")
+        if int(s_need) > STENCIL_MAX:
+            raise InputError(f"the smoothing lengths spread {int(s_need)}:1, more than the "
+                             f"gather search takes ({STENCIL_MAX}:1)")
+        if not bool(t.overflow):
+            break
+        cap = cap.grown(int(t.need_cell), int(t.need_cloud), int(s_need), headroom)
+    cap = cap.grown(int(t.need_cell), int(t.need_cloud), int(s_need), headroom)
+    if cap.candidates > MAX_CANDIDATES or n * cap.per_cloud > MAX_TABLE:
+        raise InputError(f"the gather search needs {cap.candidates} candidates and {n} x "
+                         f"{cap.per_cloud} table entries, more than the memory bounds "
+                         f"({MAX_CANDIDATES}, {MAX_TABLE})")
+    return cap
+
+
+_gather_jit = jax.jit(find_gather, static_argnums=(3, 4))

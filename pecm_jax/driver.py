@@ -28,8 +28,8 @@ import numpy as np
 
 from .exceptions import InputError
 from .cache import Compiled, signature
-from .cells import MAX_TABLE, CellCapacity, allocate_cells
-from .integrate import NEED_BASE, ModelND, advance, init_carry, stable_dt
+from .cells import CellCapacity, GatherCapacity, allocate_cells, allocate_gather
+from .integrate import ModelND, advance, init_carry, stable_dt
 from .kernels import get_kernel
 from .neighbours import MAX_EXTRA, allocate
 from .progress import BY_FRACTION, move_to
@@ -233,6 +233,9 @@ def drive(carry, model, params, *, limit, chunk_steps: int = 500, block: int = 5
                 grown = tuple(m.reallocated(int(n)) if o else m
                               for m, o, n in zip(model, over, need))
                 fits = all(_fits(m) for m in grown)
+            elif isinstance(model, ModelND):
+                grown = model.regrown(new.clouds)
+                fits = _fits(grown)
             else:
                 grown = model.reallocated(int(np.max(np.where(over, need, 0))))
                 fits = _fits(grown)
@@ -282,10 +285,15 @@ def initial_capacity(model, clouds):
     d-dimensional model (:class:`~pecm_jax.integrate.ModelND`) with room for the cell list of
     ``clouds`` (:func:`pecm_jax.cells.allocate_cells`)."""
     if isinstance(model, ModelND):
-        cap = allocate_cells(clouds.x, clouds.h, clouds.active,
-                             get_kernel(model.opts.kernel).support, model.opts.kernel_h,
-                             model.box)
+        support = get_kernel(model.opts.kernel).support
         have = model.capacity
+        if isinstance(have, GatherCapacity):
+            cap = allocate_gather(clouds.x, clouds.h, clouds.active, support)
+            return dataclasses.replace(model, capacity=GatherCapacity(
+                max(cap.candidates, have.candidates), max(cap.per_cloud, have.per_cloud),
+                max(cap.stencil, have.stencil)))
+        cap = allocate_cells(clouds.x, clouds.h, clouds.active, support, model.opts.kernel_h,
+                             model.box)
         return dataclasses.replace(model, capacity=CellCapacity(
             max(cap.per_cell, have.per_cell), max(cap.per_cloud, have.per_cloud)))
     cap = allocate(clouds.x, clouds.h, clouds.active, model.k_half,
@@ -298,19 +306,18 @@ def overflow_text(model, rep, realloc) -> str:
     """What an overflow report adds: the pairs needed against the capacity."""
     need = int(rep.get("value", 0))
     if isinstance(model, ModelND):
-        grown = model.reallocated(need)
-        why = (f"more than the memory bound of {MAX_TABLE} table entries" if not grown.fits()
+        why = ("more than the memory bounds" if not model.reallocated(0).fits()
                else f"after {realloc} reallocations")
-        return (f": the step needs {need // NEED_BASE} clouds per cell and {need % NEED_BASE} "
-                f"neighbours per cloud, capacity {model.capacity.per_cell} and "
-                f"{model.capacity.per_cloud} ({why})")
+        return (f": the step needs {need} neighbours of one cloud; capacity {model.capacity} "
+                f"({why})")
     why = (f"more than the memory bound of {MAX_EXTRA}" if model.capacity.grown(need).n_extra
            > MAX_EXTRA else f"after {realloc} reallocations")
     return (f": the step needs {need} pairs beyond the window of k_half = {model.k_half}, "
             f"capacity {model.n_extra} ({why})")
 
 
-def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, block: int = 50,
+def run(setup, *, snapshot_every: int | None = None, chunk_steps: int | None = None,
+        block: int = 50,
         max_steps: int | None = None, progress: bool | None = None, on_error: str = "raise",
         max_reallocations: int = 8, allocate: bool = True) -> Result:
     """Run ``setup`` to its t_end.
@@ -318,7 +325,10 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
     **Arguments:**
 
     - ``snapshot_every``: save the state every k steps (``Result.snapshots``), else only the end.
-    - ``chunk_steps``: steps per jitted call; the progress bar advances between calls.
+    - ``chunk_steps``: steps per jitted call; the progress bar advances between calls, and a
+      call refused for neighbour overflow is rerun from its start with the grown capacity
+      (default 500 in 1D, 50 for a d-dimensional model, whose compressing flows grow it more
+      often).
     - ``max_steps``: give up (status: time step collapsed) after this many steps; default
       100 × the estimate at the initial time step.
     - ``progress``: a bar by simulated time on stderr (:func:`pecm_jax.progress.bar`): shown
@@ -331,6 +341,8 @@ def run(setup, *, snapshot_every: int | None = None, chunk_steps: int = 500, blo
     """
     if on_error not in ("raise", "return"):
         raise InputError(f"on_error must be 'raise' or 'return', got {on_error!r}")
+    if chunk_steps is None:
+        chunk_steps = 50 if isinstance(setup.model, ModelND) else 500
     if snapshot_every is not None and snapshot_every < 1:
         raise InputError(f"snapshot_every must be >= 1, got {snapshot_every}")
     for key, val, lo in (("chunk_steps", chunk_steps, 1), ("block", block, 1),

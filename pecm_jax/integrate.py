@@ -29,7 +29,8 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array
 
-from .cells import MAX_TABLE, CellCapacity, find_neighbours
+from .cells import (MAX_CANDIDATES, MAX_TABLE, STENCIL_MAX, CellCapacity, GatherCapacity,
+                    allocate_cells, allocate_gather, find_gather, find_neighbours)
 from .engine import PAIR_ADJOINTS, PAIR_LOOPS, evaluate_rates
 from .engine_nd import check_options_nd, evaluate_rates_nd
 from .exceptions import InputError
@@ -120,15 +121,13 @@ class Model(eqx.Module):
         return r, pairs.overflow, pairs.first_overflow, pairs.need
 
 
-#: ModelND's overflow status value packs the two counts a cell list needs:
-#: need_cell · NEED_BASE + need_cloud
-NEED_BASE = 1 << 20
-
-
 class ModelND(eqx.Module):
     """What a run in d = 1, 2, 3 dimensions needs besides the clouds (positions and velocities
     (N, d)) and the parameters: the materials and t_end (arrays), and, static, the options,
-    the neighbour capacity (:class:`~pecm_jax.cells.CellCapacity`), the periodic axes ``box``
+    the neighbour capacity (:class:`~pecm_jax.cells.GatherCapacity`: the gather search of
+    :func:`~pecm_jax.cells.find_gather`, free space and ``kernel_h='h_i'``; or
+    :class:`~pecm_jax.cells.CellCapacity`: the cell list of
+    :func:`~pecm_jax.cells.find_neighbours`), the periodic axes ``box``
     (per axis None or (lo, hi), as :func:`pecm_jax.cells.find_neighbours` takes it), the number
     of clouds (for the memory bound), the diagnostics switch and the scheme. Runs through the
     same :func:`step`, :func:`advance` and driver as :class:`Model`; the pair engine is
@@ -137,7 +136,7 @@ class ModelND(eqx.Module):
     mats: MaterialTable
     t_end: Array
     opts: Options = eqx.field(static=True)
-    capacity: CellCapacity = eqx.field(static=True)
+    capacity: CellCapacity | GatherCapacity = eqx.field(static=True)
     n_clouds: int = eqx.field(static=True)
     dim: int = eqx.field(static=True, default=2)
     box: tuple | None = eqx.field(static=True, default=None)
@@ -150,9 +149,9 @@ class ModelND(eqx.Module):
         if not isinstance(self.opts, Options):
             raise TypeError(f"ModelND.opts must be a pecm_jax.Options, got "
                             f"{type(self.opts).__name__}")
-        if not isinstance(self.capacity, CellCapacity):
-            raise TypeError(f"ModelND.capacity must be a pecm_jax.cells.CellCapacity, got "
-                            f"{self.capacity!r}")
+        if not isinstance(self.capacity, (CellCapacity, GatherCapacity)):
+            raise TypeError(f"ModelND.capacity must be a pecm_jax.cells.CellCapacity or "
+                            f"GatherCapacity, got {self.capacity!r}")
         sch = self.scheme
         if sch is not None and not isinstance(sch, Scheme):
             raise TypeError(f"ModelND.scheme must be a pecm_jax.schemes.Scheme, got {sch!r}")
@@ -167,21 +166,50 @@ class ModelND(eqx.Module):
             self.box = tuple(None if b is None else (float(b[0]), float(b[1]))
                              for b in self.box)
         check_options_nd(self.opts, self.dim)
+        if isinstance(self.capacity, GatherCapacity) and (
+                self.opts.kernel_h != "h_i" or any(b is not None for b in self.box or ())):
+            raise InputError("the gather search (GatherCapacity) finds the pairs of "
+                             "kernel_h='h_i' in free space; a periodic box or kernel_h='h_ij' "
+                             "takes the cell list (CellCapacity)")
 
     def reallocated(self, need) -> "ModelND":
-        """This model with room for the counts of an overflow status value (``need_cell ·
-        NEED_BASE + need_cloud``), with headroom."""
-        need = int(need)
-        # twice the counts needed: a compressing flow (Noh) fills its cells steadily, and each
-        # new capacity is a compile of its own
-        cap = self.capacity.grown(2 * (need // NEED_BASE), 2 * (need % NEED_BASE))
-        if cap == self.capacity:          # a need the capacity held: grow anyway
+        """This model with twice the capacity (the driver grows it from the state instead,
+        :meth:`regrown`)."""
+        cap = self.capacity
+        if isinstance(cap, GatherCapacity):
+            cap = GatherCapacity(2 * cap.candidates, 2 * cap.per_cloud,
+                                 min(STENCIL_MAX, 2 * cap.stencil))
+        else:
             cap = CellCapacity(2 * cap.per_cell, 2 * cap.per_cloud)
         return dataclasses.replace(self, capacity=cap)
 
+    def regrown(self, clouds: Clouds) -> "ModelND":
+        """This model with room for the neighbours of ``clouds`` with twice the headroom of a
+        first allocation (a compressing flow keeps filling its cells, and each capacity is a
+        compile of its own), never less than it has; where that is not more than it has (the
+        refused stage needed more than the state it started from), twice the capacity."""
+        support = get_kernel(self.opts.kernel).support
+        cap = self.capacity
+        if isinstance(cap, GatherCapacity):
+            new = allocate_gather(clouds.x, clouds.h, clouds.active, support, headroom=2.0)
+            new = GatherCapacity(max(new.candidates, cap.candidates),
+                                 max(new.per_cloud, cap.per_cloud), max(new.stencil, cap.stencil))
+        else:
+            new = allocate_cells(clouds.x, clouds.h, clouds.active, support,
+                                 self.opts.kernel_h, self.box, headroom=2.0)
+            new = CellCapacity(max(new.per_cell, cap.per_cell), max(new.per_cloud, cap.per_cloud))
+        if new == cap:
+            return self.reallocated(0)
+        return dataclasses.replace(self, capacity=new)
+
     def fits(self) -> bool:
-        """The table is within the memory bound (:data:`pecm_jax.cells.MAX_TABLE`)."""
-        return self.capacity.entries(self.n_clouds) <= MAX_TABLE
+        """The table (and the gather search's candidate list) within the memory bounds
+        (:data:`pecm_jax.cells.MAX_TABLE`, :data:`pecm_jax.cells.MAX_CANDIDATES`)."""
+        cap = self.capacity
+        if isinstance(cap, GatherCapacity):
+            return (self.n_clouds * cap.per_cloud <= MAX_TABLE
+                    and cap.candidates <= MAX_CANDIDATES)
+        return cap.entries(self.n_clouds) <= MAX_TABLE
 
     def stage_rates(self, at: Clouds, params: Params):
         """The neighbour table of ``at`` and the rates over it: (rates, overflow, the first
@@ -189,8 +217,12 @@ class ModelND(eqx.Module):
         if at.x.ndim != 2 or at.x.shape[1] != self.dim:
             raise InputError(f"the model is {self.dim}-dimensional and the clouds' positions "
                              f"have shape {tuple(at.x.shape)}")
-        t = find_neighbours(at.x, at.h, at.active, self.capacity,
-                            get_kernel(self.opts.kernel).support, self.opts.kernel_h, self.box)
+        support = get_kernel(self.opts.kernel).support
+        if isinstance(self.capacity, GatherCapacity):
+            t, _ = find_gather(at.x, at.h, at.active, self.capacity, support)
+        else:
+            t = find_neighbours(at.x, at.h, at.active, self.capacity, support,
+                                self.opts.kernel_h, self.box)
         r = evaluate_rates_nd(at, t, self.mats, params, self.opts, self.scheme, self.box)
         # rates over a table that overflowed miss pairs: they are not applied (zero), so that
         # the step is refused as an overflow, which the driver reallocates, and not for the
@@ -198,9 +230,7 @@ class ModelND(eqx.Module):
         r = jax.tree_util.tree_map(
             lambda a: jnp.where(t.overflow, jnp.zeros_like(a), a)
             if jnp.issubdtype(a.dtype, jnp.floating) else a, r)
-        need = (jnp.minimum(t.need_cell, NEED_BASE - 1) * NEED_BASE
-                + jnp.minimum(t.need_cloud, NEED_BASE - 1))
-        return r, t.overflow, t.first_overflow, need
+        return r, t.overflow, t.first_overflow, t.need_cloud
 
 
 class Status(eqx.Module):

@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import initial as init_fields
-from .cells import CellCapacity
+from .cells import CellCapacity, GatherCapacity
 from .exceptions import InputError
 from .integrate import ModelND
 from .kernels import get_kernel
@@ -286,9 +286,10 @@ def build_nd(scene: SceneND, method: str = "pecm", *, dx: float | None = None, d
                     material=jnp.asarray(material, jnp.int32),
                     district=jnp.asarray(owner, jnp.int32), ghost=jnp.asarray(ghost),
                     active=jnp.ones(n, bool))
+    free = all(b is None for b in scene.box) and opts.kernel_h == "h_i"
     model = ModelND(mats=mtab, t_end=jnp.asarray(scene.t_end, dtype), opts=opts,
-                    capacity=CellCapacity(1, 1), n_clouds=n, dim=scene.dim, box=scene.box,
-                    check=check)
+                    capacity=GatherCapacity(1, 1, 1) if free else CellCapacity(1, 1),
+                    n_clouds=n, dim=scene.dim, box=scene.box, check=check)
     params = Params.make(dtype, **dict(scene.params))
     return SetupND(scene=scene, clouds=clouds, model=model, params=params,
                    materials=tuple(mats), region=owner, n_real=int((~ghost).sum()),

@@ -190,3 +190,70 @@ def test_the_scan_in_blocks_gives_the_same_table(monkeypatch):
     for k in ("idx", "sees", "seen", "count", "need_cloud", "need_cell", "overflow"):
         np.testing.assert_array_equal(np.asarray(getattr(blocked, k)),
                                       np.asarray(getattr(whole, k)), err_msg=k)
+
+
+# ----- the gather search (find_gather): a stencil per cloud, one ragged candidate list ---------
+
+_gather = jax.jit(cells.find_gather, static_argnums=(3, 4))
+
+
+def _assert_gather_exact(x, h, act, capacity=None):
+    cap = capacity or cells.allocate_gather(x, h, act)
+    t, _ = _gather(jnp.asarray(x), jnp.asarray(h), jnp.asarray(act), cap, 2.0)
+    assert not bool(t.overflow)
+    ref = _reference(x, h, act, "h_i", None)
+    assert _pairs(t, "sees") == ref
+    seen = {(i, j) for i, j in ref if np.linalg.norm(x[i] - x[j]) < 2.0 * h[j]}
+    assert _pairs(t, "seen") == seen
+    return t, ref
+
+
+@pytest.mark.parametrize("d", [pytest.param(1, marks=pytest.mark.slow), 2,
+                               pytest.param(3, marks=pytest.mark.slow)])
+def test_gather_search_matches_brute_force_with_a_30x_spread_and_far_clouds(d):
+    x, h, act = _adversarial(d)
+    _, ref = _assert_gather_exact(x, h, act)
+    assert len(ref) > 3 * len(x)
+
+
+def test_gather_search_with_clustered_and_non_finite_clouds():
+    rng = np.random.default_rng(1)
+    x = np.concatenate([rng.normal(0.0, 0.01, (150, 2)), rng.uniform(-1, 1, (150, 2))])
+    h = np.full(300, 0.02)
+    act = np.ones(300, bool)
+    x[7] = np.nan
+    h[9] = np.inf
+    t, ref = _assert_gather_exact(x, h, act)
+    assert not any(7 in p or 9 in p for p in ref)
+    assert int(t.count[7]) == 0 and int(t.count[9]) == 0
+
+
+def test_gather_search_overflows_with_its_needs_and_the_grown_capacity_is_exact():
+    x, h, act = _adversarial(2)
+    cap = cells.allocate_gather(x, h, act)
+    for small in (cells.GatherCapacity(cap.candidates // 2, cap.per_cloud, cap.stencil),
+                  cells.GatherCapacity(cap.candidates, cap.per_cloud // 2, cap.stencil),
+                  cells.GatherCapacity(cap.candidates, cap.per_cloud, 1)):
+        t, s_need = _gather(jnp.asarray(x), jnp.asarray(h), jnp.asarray(act), small, 2.0)
+        assert bool(t.overflow)
+        grown = small.grown(int(t.need_cell), int(t.need_cloud), int(s_need))
+        _assert_gather_exact(x, h, act, grown)
+
+
+@pytest.mark.slow
+def test_gather_search_cost_follows_the_compressed_clouds():
+    """A Noh-like cloud (the inner disc 16x denser, with h/4): the gather search tests a few
+    times the pairs that exist, where the cell list of the largest reach scans 9 × its
+    fullest cell for every cloud."""
+    g = (np.arange(60) + 0.5) / 60 - 0.5
+    x = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+    r = np.linalg.norm(x, axis=1)
+    inner = r < 0.25
+    x[inner] *= 0.25                       # the inner disc squeezed ×16 in area
+    h = np.where(inner, 0.25, 1.0) * 1.5 / 60
+    act = np.ones(len(x), bool)
+    t, ref = _assert_gather_exact(x, h, act)
+    cell_cap = allocate_cells(x, h, act, 2.0, "h_i", None, headroom=1.0)
+    cell_slots = len(x) * 9 * cell_cap.per_cell
+    assert int(t.need_cell) < 6 * len(ref)
+    assert int(t.need_cell) * 4 < cell_slots

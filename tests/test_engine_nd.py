@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pecm_jax.cells import CellCapacity, allocate_cells, find_neighbours
+from pecm_jax.cells import CellCapacity, GatherCapacity, allocate_cells, find_neighbours
 from pecm_jax.driver import initial_capacity, run
 from pecm_jax.engine import evaluate_rates
 from pecm_jax.engine_nd import evaluate_rates_nd
@@ -46,8 +46,8 @@ def _rates_1d_and_nd(name, method, n_c):
     return cl, r1, r2
 
 
-CASES_1D = [("sod", "pecm", 0), ("model2", "rkpm", 1)]
-CASES_1D_SLOW = [("sod", "pecm", 1), ("sod", "rkpm", 0), ("noh", "pecm", 1), ("noh", "rkpm", 1),
+CASES_1D = [("sod", "pecm", 0)]
+CASES_1D_SLOW = [("model2", "rkpm", 1), ("sod", "pecm", 1), ("sod", "rkpm", 0), ("noh", "pecm", 1), ("noh", "rkpm", 1),
                  ("model2", "pecm", 0)]
 
 
@@ -100,7 +100,7 @@ def _rates_jit(cl, mats, params, cap, opts, box):
 _RATES_2D = jax.jit(_rates_jit, static_argnums=(3, 4, 5))
 
 
-@pytest.mark.parametrize("method", ["pecm", "rkpm"])
+@pytest.mark.parametrize("method", ["pecm", pytest.param("rkpm", marks=pytest.mark.slow)])
 def test_uniform_state_has_zero_rates_2d(method):
     """A uniform state at rest on a periodic square lattice: every rate vanishes (the 2D form
     of the paper's Model 2 check), to round-off of the pressure scale."""
@@ -112,7 +112,8 @@ def test_uniform_state_has_zero_rates_2d(method):
         assert float(jnp.max(jnp.abs(getattr(r, k)))) < 1e-11, k
 
 
-@pytest.mark.parametrize("method,n_c", [("pecm", 1), ("rkpm", 0)])
+@pytest.mark.parametrize("method,n_c", [("pecm", 1),
+                                        pytest.param("rkpm", 0, marks=pytest.mark.slow)])
 def test_rates_are_galilean_invariant(method, n_c):
     """A state and the same state moving at a uniform velocity U have the same dρ/dt, dv/dt
     and de/dt (every term reads velocity differences only), on a jittered lattice in free
@@ -152,15 +153,17 @@ def test_rates_rotate_with_the_cloud():
 
 @pytest.mark.slow
 def test_capacity_grows_without_dropping_pairs():
-    """A Noh run started from a capacity of one cloud per cell grows it through the driver's
-    reallocations and ends in the same state as the run sized from the start (to round-off:
-    the wider table sums its rows in another order)."""
+    """A Noh run on the cell list started from a capacity of one cloud per cell grows it
+    through the driver's reallocations and ends in the same state as the run on the gather
+    search sized from the start (to round-off: the tables hold the same pairs in another
+    order)."""
     su = build_nd(load_scene_nd("noh2d").replace(t_end=0.05), "pecm", dx=0.1)
     tiny = dataclasses.replace(su, model=dataclasses.replace(su.model,
                                                              capacity=CellCapacity(1, 1)))
     a = run(tiny, allocate=False, progress=False)
     b = run(su, progress=False)
     assert a.reallocations >= 1 and a.setup.model.capacity != CellCapacity(1, 1)
+    assert isinstance(b.setup.model.capacity, GatherCapacity)
     assert a.steps == b.steps
     for k in ("x", "v", "rho", "e", "h"):       # a wider table sums in another order
         np.testing.assert_allclose(np.asarray(getattr(a.clouds, k)),

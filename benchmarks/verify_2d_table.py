@@ -1,0 +1,49 @@
+"""Markdown tables of the d-dimensional verification runs (the JSON of verify_2d.py).
+
+    python benchmarks/verify_2d_table.py docs/data/verify_2d.json
+
+One table per scene: method, rotation, ΔX, clouds, steps, run and compile seconds, L1 of ρ, of
+the radial/normal/azimuthal velocity and of p, the observed order of L1(ρ) against the next
+coarser spacing of the same method and rotation, and the problem's own figures.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from collections import defaultdict
+
+
+def main(path):
+    data = json.loads(open(path).read())
+    by_scene = defaultdict(list)
+    for row in data.values():
+        by_scene[row["scene"]].append(row)
+    for scene, rows in sorted(by_scene.items()):
+        rows.sort(key=lambda r: (r["method"], r["rotation"], -r["dx"]))
+        vkey = next(k for k in ("v_r", "v_n", "v_phi") if k in rows[0]["errors"])
+        extra = [k for k in ("plateau", "shock_radius", "peak_density") if k in rows[0]]
+        print(f"\n**{scene}**\n")
+        head = ["method", "rot.", "ΔX", "clouds", "steps", "run s", "compile s", "L1 ρ",
+                f"L1 {vkey}", "L1 p", "order ρ"] + extra + ["status"]
+        print("| " + " | ".join(head) + " |")
+        print("|" + "---|" * len(head))
+        prev = {}
+        for r in rows:
+            k = (r["method"], r["rotation"], r["precision"])
+            order = ""
+            if k in prev:
+                p = prev[k]
+                order = f"{math.log(p['errors']['rho']['L1'] / r['errors']['rho']['L1']) / math.log(p['dx'] / r['dx']):.2f}"
+            prev[k] = r
+            cells = [r["method"], f"{r['rotation']:g}°", f"{r['dx']:g}", str(r["n"]),
+                     str(r["steps"]), f"{r['run_s']:.1f}", f"{r['compile_s']:.1f}",
+                     f"{r['errors']['rho']['L1']:.3e}", f"{r['errors'][vkey]['L1']:.3e}",
+                     f"{r['errors']['p']['L1']:.3e}", order]
+            cells += [f"{r[e]:.4g}" for e in extra] + [r["status"]]
+            print("| " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1] if len(sys.argv) > 1 else "docs/data/verify_2d.json")
