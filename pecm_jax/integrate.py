@@ -329,7 +329,9 @@ def _apply(c0: Clouds, r, dt) -> Clouds:
     else:
         # e = E − v²/2 written as e0 + (dt Ė − ½(v − v0)(v + v0)): the change of e without the
         # cancellation of E against v²/2 (a cold gas moving at km/s keeps e = 0 exactly)
-        de = dt * r.E - 0.5 * _vdot(v - c0.v, v + c0.v)
+        kin = (0.5 * (v - c0.v) * (v + c0.v) if v.ndim == 1          # the 1D arithmetic
+               else 0.5 * _vdot(v - c0.v, v + c0.v))
+        de = dt * r.E - kin
         e_new = c0.e + de
         # a round-off sign flip of an e that starts ≥ 0 (ideal gas at e ≈ 0) is set to 0: at
         # most 64 ulp of the cloud's energy scale, the only departure from exact conservation

@@ -313,7 +313,7 @@ def _apply_initial(scene, rs: RegionState, k, x, vol, rho, v, e, p, w):
         elif rs.initial == "shear_layer":
             out = init_fields.shear_layer(x[k], **args)
             rho[k], v[k] = out["rho"], out["v"]
-            e[k] = np.asarray([rs.material.check_state(float(r_), None, float(p_))[0]
+            e[k] = np.asarray([rs.material.check_state(float(r_), None, float(p_), where=where)[0]
                                for r_, p_ in zip(rho[k], p[k])])
     except TypeError as err:
         raise SceneNDError(f"{where}: {err}") from None

@@ -27,7 +27,8 @@ from pecm_jax.kernels import get_kernel
 from pecm_jax.materials import Material
 from pecm_jax.neighbours import find_pairs
 from pecm_jax.scene import build, load_scene
-from pecm_jax.scene_nd import SceneNDError, build_nd, load_scene_nd, scene_nd_from_dict
+from pecm_jax.scene_nd import (SceneNDError, build_nd, list_scenes_nd, load_scene_nd,
+                               scene_nd_from_dict)
 from pecm_jax.scheme import Options, Params
 from pecm_jax.state import Clouds, MaterialTable
 
@@ -240,3 +241,41 @@ def test_gradient_through_a_2d_run_matches_central_differences():
     assert np.all(np.isfinite(np.asarray(g)))
     np.testing.assert_allclose(np.asarray(g), np.asarray(fd), rtol=1e-5)
     assert abs(float(g[0])) > 0.0
+
+
+COARSE = {"noh2d": 0.2, "noh3d": 0.4, "sedov2d": 0.104, "sedov3d": 0.2, "gresho": 0.125,
+          "sod2d": 0.1, "riemann2d": 0.1, "kh2d": 0.125}
+
+
+def test_every_shipped_scene_builds_with_its_regions_states():
+    """Each shipped d-dimensional scene builds at a coarse spacing: a state in every real
+    cloud that its region (and initial field) set, masses ρ ΔX^d, Sedov's deposit adding its
+    energy exactly, ghost clouds only where a side is far-field."""
+    assert set(list_scenes_nd()) == set(COARSE)
+    for name, dx in COARSE.items():
+        sc = load_scene_nd(name)
+        su = build_nd(sc, "pecm", dx=dx)
+        c = su.clouds
+        assert c.x.shape == (su.n_real + su.n_ghost, sc.dim)
+        np.testing.assert_allclose(np.asarray(c.m), np.asarray(c.rho) * dx ** sc.dim,
+                                   rtol=1e-12)
+        far = any("far_field" in pair for pair in sc.boundaries)
+        assert (su.n_ghost > 0) == far, name
+        if name.startswith("sedov"):
+            energy = dict(sc.exact[1])["energy"]
+            e_amb = float(np.min(np.asarray(c.e)))
+            added = float(np.sum(np.asarray(c.m) * (np.asarray(c.e) - e_amb)))
+            assert abs(added - energy) < 1e-9, (name, added)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(COARSE))
+def test_every_shipped_scene_runs_a_few_steps(name):
+    """Twenty steps of each shipped scene at a coarse spacing end with status ok and finite
+    fields (both methods share the step)."""
+    sc = load_scene_nd(name)
+    su = build_nd(sc.replace(t_end=1e3), "pecm", dx=COARSE[name])
+    res = run(su, max_steps=20, on_error="return", progress=False)
+    assert res.steps == 20 or res.status["name"].startswith("step limit"), res.status
+    for k in ("x", "v", "rho", "e", "h"):
+        assert np.all(np.isfinite(np.asarray(getattr(res.clouds, k)))), (name, k)
