@@ -9,7 +9,7 @@ For the paper's PECM, RKPM and the accurate preset on Sod and Noh at two spacing
 the source-location metadata and the numbering of the reduction regions left out. Equal
 fingerprints mean the same program: the same speed and, to the bit, the same results.
 """
-import hashlib, re, sys, jax
+import hashlib, re, jax
 jax.config.update("jax_enable_x64", True)
 from pecm_jax.scene import build, load_scene
 from pecm_jax.integrate import init_carry, step
