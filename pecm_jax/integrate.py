@@ -184,19 +184,19 @@ class ModelND(eqx.Module):
         return dataclasses.replace(self, capacity=cap)
 
     def regrown(self, clouds: Clouds) -> "ModelND":
-        """This model with room for the neighbours of ``clouds`` with twice the headroom of a
-        first allocation (a compressing flow keeps filling its cells, and each capacity is a
-        compile of its own), never less than it has; where that is not more than it has (the
+        """This model with room for the neighbours of ``clouds`` with 1.5 × their needs (more
+        than a first allocation's 1.25: a compressing flow keeps filling its cells, and each
+        capacity is a compile of its own), never less than it has; where that is not more than it has (the
         refused stage needed more than the state it started from), twice the capacity."""
         support = get_kernel(self.opts.kernel).support
         cap = self.capacity
         if isinstance(cap, GatherCapacity):
-            new = allocate_gather(clouds.x, clouds.h, clouds.active, support, headroom=2.0)
+            new = allocate_gather(clouds.x, clouds.h, clouds.active, support, headroom=1.5)
             new = GatherCapacity(max(new.candidates, cap.candidates),
                                  max(new.per_cloud, cap.per_cloud), max(new.stencil, cap.stencil))
         else:
             new = allocate_cells(clouds.x, clouds.h, clouds.active, support,
-                                 self.opts.kernel_h, self.box, headroom=2.0)
+                                 self.opts.kernel_h, self.box, headroom=1.5)
             new = CellCapacity(max(new.per_cell, cap.per_cell), max(new.per_cloud, cap.per_cloud))
         if new == cap:
             return self.reallocated(0)

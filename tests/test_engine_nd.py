@@ -131,6 +131,9 @@ def test_rates_are_galilean_invariant(method, n_c):
     for k in ("rho", "v", "e"):
         a, b = np.asarray(getattr(r0, k)), np.asarray(getattr(r1, k))
         assert np.max(np.abs(a - b)) <= 1e-11 * np.max(np.abs(a)), k
+    # h follows the volume in 2D: h ∝ (m/ρ)^(1/2), dh/dt = −(h/(2ρ)) dρ/dt
+    np.testing.assert_allclose(np.asarray(r0.h), -h / (2.0 * rho) * np.asarray(r0.rho),
+                               rtol=1e-12, atol=1e-300)
 
 
 def test_rates_rotate_with_the_cloud():
