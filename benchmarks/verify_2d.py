@@ -14,6 +14,7 @@ scene (sod2d). ``--precision f32`` runs in float32.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import time
@@ -62,6 +63,10 @@ def main(argv=None):
                 res = run(su, on_error="return", progress=True)
                 wall = time.perf_counter() - t0
                 c = res.clouds
+                if a.figures:        # the final state first: a failure below keeps the run
+                    Path(a.figures).mkdir(parents=True, exist_ok=True)
+                    np.savez(Path(a.figures) / f"{sc.name}_{method}_dx{dx:g}_rot{sc.rotation:g}"
+                             ".npz", **res.fields())
                 p, _ = eos(c, su.model.mats)
                 real = np.asarray(c.active & ~c.ghost)
                 s = score(sc, np.asarray(c.x)[real], np.asarray(c.v)[real],
@@ -74,8 +79,7 @@ def main(argv=None):
                            status=res.status["name"], run_s=res.wall_time,
                            compile_s=res.compile_time, process_s=wall,
                            reallocations=res.reallocations,
-                           capacity=[res.setup.model.capacity.per_cell,
-                                     res.setup.model.capacity.per_cloud],
+                           capacity=dataclasses.asdict(res.setup.model.capacity),
                            precision=a.precision, n_c=sc.n_c,
                            **{k: v for k, v in s.items() if k not in ("errors", "kind", "t", "n")},
                            errors=err)
