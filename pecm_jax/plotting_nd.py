@@ -6,10 +6,13 @@ Not imported by ``import pecm_jax`` (it loads matplotlib).
 
 from __future__ import annotations
 
+import math
+
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import animation
 
+from .exact import solve
 from .exact.noh import noh
 from .exact.sedov import sedov
 
@@ -46,14 +49,32 @@ def field_figure(scene, x, rho, p, t, path, title=""):
         ax.set_ylabel("y")
         fig.colorbar(sc, ax=ax, label=name)
         ax.set_title(f"{name} at t = {t:.3g}" + (" (slice |z| < ΔX)" if x.shape[1] == 3 else ""))
-    r = np.linalg.norm(x - c, axis=1)
     ax = axes[1]
-    ax.plot(r, rho, ".", ms=1.5, color="C0", label="clouds")
-    rr = np.linspace(0.0, float(r.max()), 800)
-    ex = _exact_profile(scene, t, rr)
-    if ex is not None:
-        ax.plot(rr, np.asarray(ex), "k-", lw=1.2, label="exact")
-    ax.set_xlabel("r = |x − centre|")
+    if scene.exact is not None and scene.exact[0] == "riemann":
+        # a tube: ρ against the normal coordinate s, over the scored band of the tube
+        args = dict(scene.exact[1])
+        th = math.radians(scene.rotation)
+        n0 = np.asarray(args.get("normal", (1.0, 0.0)), np.float64)
+        n = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]]) @ n0
+        tang = np.abs((x - c) @ np.array([-n[1], n[0]]))
+        band = tang < args.get("tangential", 0.2)
+        r = (x - c) @ n
+        ax.plot(r[band], rho[band], ".", ms=1.5, color="C0", label="clouds (|tangential| < "
+                f"{args.get('tangential', 0.2):g})")
+        left, right = scene.regions[0], scene.regions[1]
+        sol = solve(left.material, left.rho, 0.0, left.p, right.material, right.rho, 0.0,
+                    right.p)
+        rr = np.linspace(float(r.min()), float(r.max()), 800)
+        ax.plot(rr, np.asarray(sol.sample(rr, t)["rho"]), "k-", lw=1.2, label="exact")
+        ax.set_xlabel("s = (x − centre) · n")
+    else:
+        r = np.linalg.norm(x - c, axis=1)
+        ax.plot(r, rho, ".", ms=1.5, color="C0", label="clouds")
+        rr = np.linspace(0.0, float(r.max()), 800)
+        ex = _exact_profile(scene, t, rr)
+        if ex is not None:
+            ax.plot(rr, np.asarray(ex), "k-", lw=1.2, label="exact")
+        ax.set_xlabel("r = |x − centre|")
     ax.set_ylabel("ρ")
     ax.legend(loc="best")
     ax.set_title("every cloud against the exact curve")

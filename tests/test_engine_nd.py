@@ -246,8 +246,8 @@ def test_gradient_through_a_2d_run_matches_central_differences():
     assert abs(float(g[0])) > 0.0
 
 
-COARSE = {"noh2d": 0.2, "noh3d": 0.4, "sedov2d": 0.104, "sedov3d": 0.2, "gresho": 0.125,
-          "sod2d": 0.1, "riemann2d": 0.1, "kh2d": 0.125}
+COARSE = {"noh2d": 0.2, "noh3d": 0.4, "sedov2d": 0.104, "sedov3d": 0.2, "gresho": 0.0625,
+          "sod2d": 0.1, "riemann2d": 0.1, "kh2d": 0.0625}
 
 
 def test_every_shipped_scene_builds_with_its_regions_states():
