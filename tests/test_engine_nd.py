@@ -228,8 +228,13 @@ def test_gradient_through_a_2d_run_matches_central_differences():
     of Table III agrees with central differences (rtol 1e-5): the cell list, the pair passes
     and the steps differentiate, and the padded slots give no NaN."""
     su = build_nd(load_scene_nd("noh2d").replace(t_end=0.5), "pecm", dx=0.2)
-    model = initial_capacity(su.model, su.clouds)
+    m0 = initial_capacity(su.model, su.clouds)
+    cap = m0.capacity                   # room for the compression of the six steps
+    model = dataclasses.replace(m0, capacity=GatherCapacity(4 * cap.candidates,
+                                                            4 * cap.per_cloud, cap.stencil + 2))
     carry0 = init_carry(su.clouds)
+    end, _ = jax.jit(lambda c: advance(c, model, su.params, 1, 6))(carry0)
+    assert int(end.status.code) == 0 and int(end.step) == 6     # the steps were taken
 
     def loss(ab):
         prm = dataclasses.replace(su.params, alpha=ab[0], beta=ab[1])
