@@ -46,7 +46,8 @@ from .exceptions import InputError
 
 __all__ = ["CellCapacity", "NeighbourTable", "find_neighbours", "allocate_cells",
            "brute_force_pairs", "table_pairs", "MAX_TABLE", "GatherCapacity", "find_gather",
-           "allocate_gather", "MAX_CANDIDATES", "STENCIL_MAX"]
+           "allocate_gather", "MAX_CANDIDATES", "STENCIL_MAX", "PairCapacity", "PairList",
+           "find_pair_list", "allocate_pair_list", "pair_list_pairs", "MAX_PAIRS"]
 
 # The candidate scan's temporaries per block of clouds (rows × candidates), a few dozen bytes
 # each: the scan goes through the clouds in blocks of about this many entries.
@@ -330,6 +331,18 @@ def brute_force_pairs(x, h, active, support: float = 2.0, kernel_h: str = "h_i",
 MAX_CANDIDATES = 1 << 25
 
 
+def _check_stencil_capacity(cap, what: str):
+    """Every field of a gather-search capacity an integer ≥ 1 (stored as int), and the stencil
+    within :data:`STENCIL_MAX`."""
+    for f in dataclasses.fields(cap):
+        val = getattr(cap, f.name)
+        if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 1:
+            raise InputError(f"{what} capacity {f.name} must be an integer >= 1, got {val!r}")
+        object.__setattr__(cap, f.name, int(val))
+    if cap.stencil > STENCIL_MAX:
+        raise InputError(f"{what} capacity stencil must be <= {STENCIL_MAX}, got {cap.stencil}")
+
+
 @dataclasses.dataclass(frozen=True)
 class GatherCapacity:
     """Static capacity of :func:`find_gather`: ``candidates`` slots of the ragged candidate list
@@ -341,14 +354,7 @@ class GatherCapacity:
     stencil: int
 
     def __post_init__(self):
-        for key in ("candidates", "per_cloud", "stencil"):
-            val = getattr(self, key)
-            if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 1:
-                raise InputError(f"gather capacity {key} must be an integer >= 1, got {val!r}")
-            object.__setattr__(self, key, int(val))
-        if self.stencil > STENCIL_MAX:
-            raise InputError(f"gather capacity stencil must be <= {STENCIL_MAX}, got "
-                             f"{self.stencil}")
+        _check_stencil_capacity(self, "gather")
 
     def grown(self, need_candidates: int, need_cloud: int, need_stencil: int,
               factor: float = 1.25) -> "GatherCapacity":
@@ -365,6 +371,103 @@ class GatherCapacity:
 #: the largest stencil half-width of the gather search: the widest spread of reaches it takes
 #: is STENCIL_MAX : 1
 STENCIL_MAX = 63
+
+
+def _gather_candidates(x, h, active, n_candidates: int, stencil: int, support: float,
+                       scale: float = 1.0):
+    """The ragged candidate list of the gather search (:func:`find_gather`), cloud-major (its
+    i non-decreasing), with the exact test |**r**_ij| < scale · support · h_i in ``keep``."""
+    n, d, _ = _check_static(x, h, active, None, "h_i")
+    S = stencil
+    ityp = jnp.int64 if jax.config.jax_enable_x64 else jnp.int32
+    imax = jnp.iinfo(ityp).max
+    act = active & jnp.all(jnp.isfinite(x), axis=-1) & jnp.isfinite(h) & (h > 0.0)
+    big = jnp.asarray(jnp.finfo(x.dtype).max, x.dtype)
+    reach = (scale * support) * h
+    cell = jnp.min(jnp.where(act, reach, big)) * (1.0 + 8.0 * jnp.finfo(x.dtype).eps)
+    cell = jnp.where(jnp.any(act), cell, 1.0)
+    s_i = jnp.where(act, jnp.ceil(reach / cell), 0).astype(jnp.int32)
+    need_stencil = jnp.max(s_i)
+    s_i = jnp.minimum(s_i, S)
+    coords, ncell, origin = [], [], []
+    for a in range(d):
+        lo = jnp.min(jnp.where(act, x[:, a], big))
+        lo = jnp.where(jnp.any(act), lo, 0.0)
+        origin.append(lo)
+        ca = jnp.floor((jnp.where(act, x[:, a], lo) - lo) / cell)
+        coords.append(ca)
+        ncell.append(jnp.max(jnp.where(act, ca, 0.0)) + 1.0)
+    total = 1.0
+    for na in ncell:
+        total = total * na
+    id_over = total >= 0.5 * float(imax)
+    ci = [jnp.where(act, c, 0.0).astype(ityp) for c in coords]
+    ni = [jnp.where(id_over, 1, na.astype(ityp)) for na in ncell]
+    strides = [jnp.asarray(1, ityp)]
+    for a in range(1, d):
+        strides.append(strides[-1] * ni[a - 1])
+    key = jnp.where(act, sum(c * s for c, s in zip(ci, strides)), imax)
+    order = jnp.argsort(key)
+    skey = key[order]
+
+    # the rows of each cloud's stencil: offsets along the axes after x (R of them, static), each
+    # kept where the row's slab comes within the cloud's reach, and, per row, only the x cells
+    # within the half-chord w = (reach² − (distance to the slab)²)^½ — the candidates then
+    # cover the disc (ball) of the reach and a cell's margin, not the (2s + 1)^d cells of a box.
+    # A margin of a few ulp keeps every pair whose cell the rounding might move.
+    rows = np.asarray(list(itertools.product(range(-S, S + 1), repeat=d - 1)),
+                      np.int64).reshape(-1, d - 1) if d > 1 else np.zeros((1, 0), np.int64)
+    n_rows = rows.shape[0]
+    tiny = 16.0 * jnp.finfo(x.dtype).eps
+    ok = jnp.broadcast_to(act[:, None], (n, n_rows))
+    base = jnp.zeros((n, n_rows), ityp)
+    gap2 = jnp.zeros((n, n_rows), x.dtype)
+    for a in range(1, d):
+        o = jnp.asarray(rows[:, a - 1], ityp)[None, :]
+        c = ci[a][:, None] + o
+        ok = ok & (c >= 0) & (c < ni[a]) & (jnp.abs(o) <= s_i[:, None])
+        base = base + c * strides[a]
+        # the distance from the cloud to the slab of cells c along axis a (0 inside it)
+        xa = (jnp.where(act, x[:, a], origin[a]) - origin[a])[:, None]
+        slab_lo, slab_hi = c.astype(x.dtype) * cell, (c + 1).astype(x.dtype) * cell
+        gap = jnp.maximum(jnp.maximum(slab_lo - xa, xa - slab_hi), 0.0)
+        gap = jnp.maximum(gap - tiny * (jnp.abs(xa) + reach[:, None]), 0.0)
+        gap2 = gap2 + gap * gap
+    r2 = (reach * reach)[:, None]
+    ok = ok & (gap2 < r2)
+    half = jnp.sqrt(jnp.maximum(r2 - gap2, 0.0))
+    x0 = (jnp.where(act, x[:, 0], origin[0]) - origin[0])[:, None]
+    half = half + tiny * (jnp.abs(x0) + reach[:, None])
+    x_lo = jnp.clip(jnp.floor((x0 - half) / cell), 0, None).astype(ityp)
+    x_lo = jnp.maximum(x_lo, ci[0][:, None] - s_i[:, None])
+    x_hi = jnp.minimum(jnp.floor((x0 + half) / cell).astype(ityp), ni[0] - 1)
+    x_hi = jnp.minimum(x_hi, ci[0][:, None] + s_i[:, None])
+    lo_s = jnp.searchsorted(skey, (base + x_lo).reshape(-1), side="left").astype(jnp.int32)
+    hi_s = jnp.searchsorted(skey, (base + x_hi).reshape(-1), side="right").astype(jnp.int32)
+    length = jnp.where(ok.reshape(-1), jnp.maximum(hi_s - lo_s, 0), 0)
+    cum = jnp.cumsum(length.astype(ityp))
+    need_cand = cum[-1]
+    cap_c = n_candidates
+    # the row (segment) of each candidate slot: one mark where each row's run begins, summed
+    # (a bisection per slot costs log2(N R) passes over the whole list)
+    begin = (cum - length).astype(jnp.int32)
+    mark = jnp.zeros((cap_c,), jnp.int32).at[begin].add(1, mode="drop")
+    seg = jnp.clip(jnp.cumsum(mark) - 1, 0, length.shape[0] - 1)
+    pos = jnp.arange(cap_c, dtype=jnp.int32)
+    valid = pos < need_cand
+    # the candidates in the sorted order (js: a position in ``order``): the clouds and their
+    # reaches are read there, one gather of (x, reach) per side
+    js = jnp.clip((lo_s - begin)[seg] + pos, 0, n - 1)
+    i = (seg // n_rows).astype(jnp.int32)
+    xr = jnp.concatenate([x, reach[:, None]], axis=1)
+    xr_i, x_j = xr[i], x[order][js]
+    r = xr_i[:, :d] - x_j
+    dist2 = jnp.sum(r * r, axis=-1)
+    # inactive clouds sort last (key imax) and are in no row's run
+    keep = valid & (dist2 < xr_i[:, d] * xr_i[:, d])
+    return dict(n=n, i=i, js=js, order=order, keep=keep, dist2=dist2, act=act, s_i=s_i,
+                need_cand=need_cand, need_stencil=need_stencil, id_over=id_over,
+                over_c=need_cand > cap_c, over_s=need_stencil > S)
 
 
 def find_gather(x, h, active, capacity: GatherCapacity, support: float = 2.0):
@@ -385,68 +488,10 @@ def find_gather(x, h, active, capacity: GatherCapacity, support: float = 2.0):
     stencil cells than the capacity) is flagged with the counts needed, never dropped silently.
     Periodic axes are not supported (:func:`find_neighbours` takes them). Returns the table
     and the stencil half-width needed."""
-    n, d, _ = _check_static(x, h, active, None, "h_i")
-    S = capacity.stencil
-    ityp = jnp.int64 if jax.config.jax_enable_x64 else jnp.int32
-    imax = jnp.iinfo(ityp).max
-    act = active & jnp.all(jnp.isfinite(x), axis=-1) & jnp.isfinite(h) & (h > 0.0)
-    big = jnp.asarray(jnp.finfo(x.dtype).max, x.dtype)
+    g = _gather_candidates(x, h, active, capacity.candidates, capacity.stencil, support)
+    n, i, keep, dist2, act = (g[k] for k in ("n", "i", "keep", "dist2", "act"))
+    j = g["order"][g["js"]].astype(jnp.int32)
     reach = support * h
-    cell = jnp.min(jnp.where(act, reach, big)) * (1.0 + 8.0 * jnp.finfo(x.dtype).eps)
-    cell = jnp.where(jnp.any(act), cell, 1.0)
-    s_i = jnp.where(act, jnp.ceil(reach / cell), 0).astype(jnp.int32)
-    need_stencil = jnp.max(s_i)
-    s_i = jnp.minimum(s_i, S)
-    coords, ncell = [], []
-    for a in range(d):
-        lo = jnp.min(jnp.where(act, x[:, a], big))
-        lo = jnp.where(jnp.any(act), lo, 0.0)
-        ca = jnp.floor((jnp.where(act, x[:, a], lo) - lo) / cell)
-        coords.append(ca)
-        ncell.append(jnp.max(jnp.where(act, ca, 0.0)) + 1.0)
-    total = 1.0
-    for na in ncell:
-        total = total * na
-    id_over = total >= 0.5 * float(imax)
-    ci = [jnp.where(act, c, 0.0).astype(ityp) for c in coords]
-    ni = [jnp.where(id_over, 1, na.astype(ityp)) for na in ncell]
-    strides = [jnp.asarray(1, ityp)]
-    for a in range(1, d):
-        strides.append(strides[-1] * ni[a - 1])
-    key = jnp.where(act, sum(c * s for c, s in zip(ci, strides)), imax)
-    order = jnp.argsort(key)
-    skey = key[order]
-
-    # the rows of each cloud's stencil: offsets along the axes after x (R of them), and the x
-    # range of each row; (N, R) arrays, cloud-major
-    rows = np.asarray(list(itertools.product(range(-S, S + 1), repeat=d - 1)),
-                      np.int64).reshape(-1, d - 1) if d > 1 else np.zeros((1, 0), np.int64)
-    n_rows = rows.shape[0]
-    ok = jnp.broadcast_to(act[:, None], (n, n_rows))
-    base = jnp.zeros((n, n_rows), ityp)
-    for a in range(1, d):
-        o = jnp.asarray(rows[:, a - 1], ityp)[None, :]
-        c = ci[a][:, None] + o
-        ok = ok & (c >= 0) & (c < ni[a]) & (jnp.abs(o) <= s_i[:, None])
-        base = base + c * strides[a]
-    x_lo = jnp.maximum(ci[0] - s_i, 0)[:, None]
-    x_hi = jnp.minimum(ci[0] + s_i, ni[0] - 1)[:, None]
-    lo_s = jnp.searchsorted(skey, (base + x_lo).reshape(-1), side="left").astype(jnp.int32)
-    hi_s = jnp.searchsorted(skey, (base + x_hi).reshape(-1), side="right").astype(jnp.int32)
-    start = lo_s
-    length = jnp.where(ok.reshape(-1), hi_s - lo_s, 0)
-    cum = jnp.cumsum(length.astype(ityp))
-    need_cand = cum[-1]
-    cap_c = capacity.candidates
-    pos = jnp.arange(cap_c, dtype=ityp)
-    seg = jnp.minimum(jnp.searchsorted(cum, pos, side="right"), start.shape[0] - 1)
-    valid = pos < need_cand
-    j_s = start[seg].astype(ityp) + pos - (cum[seg] - length[seg].astype(ityp))
-    j = order[jnp.clip(j_s, 0, n - 1)].astype(jnp.int32)
-    i = (seg // n_rows).astype(jnp.int32)
-    r = x[i] - x[j]
-    dist2 = jnp.sum(r * r, axis=-1)
-    keep = valid & act[j] & (dist2 < reach[i] * reach[i])
     count = jax.ops.segment_sum(keep.astype(jnp.int32), i, num_segments=n)
     first = jnp.cumsum(count) - count
     rank = jnp.cumsum(keep.astype(jnp.int32)) - 1 - first[i]
@@ -457,16 +502,15 @@ def find_gather(x, h, active, capacity: GatherCapacity, support: float = 2.0):
     seen = jnp.zeros((n, per_cloud + 1), bool).at[i, dest].set(seen_pair)[:, :per_cloud]
     sees = idx < n
     need_cloud = jnp.max(count).astype(jnp.int32)
-    over_c = need_cand > cap_c
-    over_k = need_cloud > per_cloud
-    over_s = need_stencil > S
-    overflow = over_c | over_k | over_s | id_over
-    first_over = jnp.argmax(jnp.where(act, jnp.where(over_s, s_i, count), -1)).astype(jnp.int32)
+    overflow = g["over_c"] | (need_cloud > per_cloud) | g["over_s"] | g["id_over"]
+    first_over = jnp.argmax(jnp.where(act, jnp.where(g["over_s"], g["s_i"], count), -1)
+                            ).astype(jnp.int32)
     return NeighbourTable(
         idx=idx, sees=sees, seen=seen, count=count, overflow=overflow,
-        need_cell=jnp.minimum(need_cand, jnp.iinfo(jnp.int32).max).astype(jnp.int32),
-        need_cloud=need_cloud, short_period=jnp.asarray(False), id_overflow=id_over,
-        first_overflow=first_over, per_cell=cap_c, per_cloud=per_cloud), need_stencil
+        need_cell=jnp.minimum(g["need_cand"], jnp.iinfo(jnp.int32).max).astype(jnp.int32),
+        need_cloud=need_cloud, short_period=jnp.asarray(False), id_overflow=g["id_over"],
+        first_overflow=first_over, per_cell=capacity.candidates, per_cloud=per_cloud
+    ), g["need_stencil"]
 
 
 def allocate_gather(x, h, active, support: float = 2.0, headroom: float = 1.25
@@ -497,3 +541,128 @@ def allocate_gather(x, h, active, support: float = 2.0, headroom: float = 1.25
 
 
 _gather_jit = jax.jit(find_gather, static_argnums=(3, 4))
+
+
+# ----- the pair list: the gather search's pairs end to end, no padding per cloud ---------------
+
+#: the largest pair list a run may allocate (pairs): a pair pass keeps a few dozen float64
+#: temporaries per pair
+MAX_PAIRS = MAX_TABLE
+
+
+@dataclasses.dataclass(frozen=True)
+class PairCapacity:
+    """Static capacity of :func:`find_pair_list`: ``candidates`` slots of the gather search's
+    ragged candidate list, ``pairs`` slots of the pair list (all clouds together) and the
+    largest ``stencil`` half-width (in cells) a cloud may need."""
+
+    candidates: int
+    pairs: int
+    stencil: int
+
+    def __post_init__(self):
+        _check_stencil_capacity(self, "pair")
+
+    def grown(self, need_candidates: int, need_pairs: int, need_stencil: int,
+              factor: float = 1.25) -> "PairCapacity":
+        """A capacity holding the needs with headroom (never below the present one)."""
+        up = lambda need, have: max(have, int(math.ceil(factor * max(int(need), 1) / 64.0)) * 64)
+        return PairCapacity(up(need_candidates, self.candidates), up(need_pairs, self.pairs),
+                            min(STENCIL_MAX, max(self.stencil, int(need_stencil))))
+
+    def fits(self) -> bool:
+        """Within the memory bounds (:data:`MAX_CANDIDATES`, :data:`MAX_PAIRS`)."""
+        return self.candidates <= MAX_CANDIDATES and self.pairs <= MAX_PAIRS
+
+
+class PairList(eqx.Module):
+    """The directed pairs (i, j) with |**r**_ij| < support · h_i (the self pair included), end to
+    end: ``i`` non-decreasing, the slots past the pairs found padding (``mask`` False, i = j =
+    N − 1, so that ``i`` stays sorted and every gather reads a real cloud). ``count[i]``: the
+    pairs of cloud i. Overflow and the needs as in :class:`NeighbourTable`: the candidates, the
+    pairs and the stencil half-width needed, and the first cloud whose pairs did not fit."""
+
+    i: Int[Array, " P"]
+    j: Int[Array, " P"]
+    mask: Bool[Array, " P"]
+    count: Int[Array, " N"]
+    overflow: Bool[Array, ""]
+    need_candidates: Int[Array, ""]
+    need_pairs: Int[Array, ""]
+    need_stencil: Int[Array, ""]
+    id_overflow: Bool[Array, ""]
+    first_overflow: Int[Array, ""]
+    pairs: int = eqx.field(static=True)
+
+
+def find_pair_list(x, h, active, capacity: PairCapacity, support: float = 2.0) -> PairList:
+    """The gather pairs of every cloud (those of :func:`find_gather`) as one list of static
+    length ``capacity.pairs`` (jittable; ``capacity`` and ``support`` static), in free space.
+
+    The candidates of :func:`find_gather` are already cloud-major; the pairs among them are
+    moved to the front in that order (a prefix sum gives each its slot), so a pass over the
+    list costs the pairs that exist, where a padded table costs N × the most pairs of any cloud
+    (on a Noh run, four times the mean: the clouds ahead of the shock see the dense ones behind
+    it). A list longer than its capacity is flagged with the pairs needed, never cut silently."""
+    g = _gather_candidates(x, h, active, capacity.candidates, capacity.stencil, support)
+    n, i, keep, act = (g[k] for k in ("n", "i", "keep", "act"))
+    p = capacity.pairs
+    slot = jnp.cumsum(keep.astype(jnp.int32)) - 1
+    need_pairs = slot[-1] + 1
+    # each kept candidate's index written to its slot (one scatter), then i and j read there
+    dest = jnp.where(keep & (slot < p), slot, p)
+    src = jnp.zeros((p + 1,), jnp.int32).at[dest].set(
+        jnp.arange(keep.shape[0], dtype=jnp.int32))[:p]
+    mask = jnp.arange(p) < need_pairs
+    last = jnp.asarray(max(n - 1, 0), jnp.int32)
+    pi = jnp.where(mask, i[src], last)
+    pj = jnp.where(mask, g["order"][g["js"][src]].astype(jnp.int32), last)
+    count = jax.ops.segment_sum(keep.astype(jnp.int32), i, num_segments=n)
+    over_p = need_pairs > p
+    overflow = g["over_c"] | over_p | g["over_s"] | g["id_over"]
+    # the first cloud that did not fit: the one of the first pair past the list, or of the
+    # widest stencil, or (candidates) the fullest
+    cut = i[jnp.argmax(keep & (slot >= p))]
+    first_over = jnp.where(over_p & ~g["over_c"], cut, jnp.argmax(
+        jnp.where(act, jnp.where(g["over_s"], g["s_i"], count), -1))).astype(jnp.int32)
+    i32 = lambda a: jnp.minimum(a, jnp.iinfo(jnp.int32).max).astype(jnp.int32)
+    return PairList(i=pi, j=pj, mask=mask, count=count, overflow=overflow,
+                    need_candidates=i32(g["need_cand"]), need_pairs=i32(need_pairs),
+                    need_stencil=g["need_stencil"].astype(jnp.int32), id_overflow=g["id_over"],
+                    first_overflow=first_over, pairs=p)
+
+
+_pair_list_jit = jax.jit(find_pair_list, static_argnums=(3, 4))
+
+
+def allocate_pair_list(x, h, active, support: float = 2.0, headroom: float = 1.25
+                       ) -> PairCapacity:
+    """The pair-list capacity for a state (outside jit): ``headroom`` × its needs. Raises
+    :class:`~pecm_jax.exceptions.InputError` when the reaches spread wider than
+    :data:`STENCIL_MAX` : 1, the cell ids overflow, or the lists exceed their memory bounds."""
+    x, h, active = jnp.asarray(x), jnp.asarray(h), jnp.asarray(active)
+    n = x.shape[0]
+    cap = PairCapacity(max(n, 1), max(n, 1), 1)
+    for _ in range(3):
+        pl = _pair_list_jit(x, h, active, cap, float(support))
+        if bool(pl.id_overflow):
+            raise InputError("the clouds spread over more cells than the cell ids can count; "
+                             "turn on float64 (x64) or bound the domain")
+        if int(pl.need_stencil) > STENCIL_MAX:
+            raise InputError(f"the smoothing lengths spread {int(pl.need_stencil)}:1, more "
+                             f"than the gather search takes ({STENCIL_MAX}:1)")
+        if not bool(pl.overflow):
+            break
+        cap = cap.grown(int(pl.need_candidates), int(pl.need_pairs), int(pl.need_stencil),
+                        headroom)
+    cap = cap.grown(int(pl.need_candidates), int(pl.need_pairs), int(pl.need_stencil), headroom)
+    if not cap.fits():
+        raise InputError(f"the pair list needs {cap.candidates} candidates and {cap.pairs} "
+                         f"pairs, more than the memory bounds ({MAX_CANDIDATES}, {MAX_PAIRS})")
+    return cap
+
+
+def pair_list_pairs(pl: PairList):
+    """The pairs (i, j) of a list as numpy arrays (outside jit; for tests)."""
+    m = np.asarray(pl.mask)
+    return np.asarray(pl.i)[m], np.asarray(pl.j)[m]

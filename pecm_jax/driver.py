@@ -28,7 +28,8 @@ import numpy as np
 
 from .exceptions import InputError
 from .cache import Compiled, signature
-from .cells import CellCapacity, GatherCapacity, allocate_cells, allocate_gather
+from .cells import (CellCapacity, GatherCapacity, PairCapacity, allocate_cells, allocate_gather,
+                    allocate_pair_list)
 from .integrate import ModelND, advance, init_carry, stable_dt
 from .kernels import get_kernel
 from .neighbours import MAX_EXTRA, allocate
@@ -287,6 +288,11 @@ def initial_capacity(model, clouds):
     if isinstance(model, ModelND):
         support = get_kernel(model.opts.kernel).support
         have = model.capacity
+        if isinstance(have, PairCapacity):
+            cap = allocate_pair_list(clouds.x, clouds.h, clouds.active, support)
+            return dataclasses.replace(model, capacity=PairCapacity(
+                max(cap.candidates, have.candidates), max(cap.pairs, have.pairs),
+                max(cap.stencil, have.stencil)))
         if isinstance(have, GatherCapacity):
             cap = allocate_gather(clouds.x, clouds.h, clouds.active, support)
             return dataclasses.replace(model, capacity=GatherCapacity(
@@ -308,7 +314,9 @@ def overflow_text(model, rep, realloc) -> str:
     if isinstance(model, ModelND):
         why = ("more than the memory bounds" if not model.reallocated(0).fits()
                else f"after {realloc} reallocations")
-        return (f": the step needs {need} neighbours of one cloud; capacity {model.capacity} "
+        what = ("pairs in all" if isinstance(model.capacity, PairCapacity)
+                else "neighbours of one cloud")
+        return (f": the step needs {need} {what}; capacity {model.capacity} "
                 f"({why})")
     why = (f"more than the memory bound of {MAX_EXTRA}" if model.capacity.grown(need).n_extra
            > MAX_EXTRA else f"after {realloc} reallocations")

@@ -28,19 +28,19 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .cells import NeighbourTable
+from .cells import NeighbourTable, PairList
 from .engine import _inexact, factor_inputs
 from .neighbours import materialise
 from .exceptions import InputError
 from .kernels import get_kernel
 from .registry import scheme_for
 from .scheme import (VECTOR, Options, PairGeometry, Params, Rates, correction_coefficients_nd,
-                     corrected_kernel_nd, divergence_term, eos, moment_matrix,
+                     corrected_kernel_nd, divergence_term, eos, moment_terms,
                      singular_moment_matrix, zeta)
 from .schemes import Scheme, Side
 from .state import Clouds, MaterialTable
 
-__all__ = ["TableFrame", "check_options_nd", "pair_separation", "evaluate_rates_nd"]
+__all__ = ["TableFrame", "PairFrame", "check_options_nd", "pair_separation", "evaluate_rates_nd"]
 
 # the values of the padding row (index N) that empty table slots gather: finite, and masked out
 _PAD = dict(rho=1.0, h=1.0, m=0.0, b=0.0, c=1.0)
@@ -80,47 +80,76 @@ def pair_separation(x_i, x_j, box):
 class TableFrame:
     """Per-cloud fields and the pair passes over a neighbour table: ``pass_(term)`` is
     Σ_k term(I, J, M)[i, k] for every cloud i (a pytree of per-pair arrays summed over the row).
-    """
+    Each field's partner values are gathered once per frame into a buffer of their own
+    (:func:`~pecm_jax.neighbours.materialise`: XLA's CPU fusion would otherwise repeat the
+    gather in every consumer). Gathering the fields packed as the rows of one (N, F) array was
+    measured slower (the consumers then read strided columns)."""
 
-    def __init__(self, table: NeighbourTable, fields: dict, box=None):
+    def __init__(self, table, fields: dict, box=None, cache=None):
         self.table, self.fields, self.box = table, dict(fields), box
         self.n = next(iter(fields.values())).shape[0]
-        self.mask = table.sees
-        self._padded = {}
+        self.mask = self._mask()
+        self._cache = cache if cache is not None else {}
 
-    def with_fields(self, **more) -> "TableFrame":
-        fr = TableFrame(self.table, {**self.fields, **more}, self.box)
-        fr._padded = dict(self._padded)
-        return fr
+    def _mask(self):
+        return self.table.sees
 
-    def _gather(self, name):
-        """The partners' values of field ``name`` (N, K[, d]), gathered once per frame into a
-        buffer of its own (:func:`~pecm_jax.neighbours.materialise`: XLA's CPU fusion would
-        otherwise repeat the gather in every consumer)."""
-        if name not in self._padded:
-            a = self.fields[name]
-            pad = jnp.full((1,) + a.shape[1:], _PAD.get(name, 0), a.dtype)
-            g = jnp.concatenate([a, pad])[self.table.idx]
-            self._padded[name] = materialise(g, g.reshape(-1)) if _inexact(g) else g
-        return self._padded[name]
+    def with_fields(self, **more):
+        return type(self)(self.table, {**self.fields, **more}, self.box, dict(self._cache))
+
+    def _gathered(self, side, a, name):
+        pad = jnp.full((1,) + a.shape[1:], _PAD.get(name, 0), a.dtype)
+        return jnp.concatenate([a, pad])[self.table.idx]
+
+    def _take(self, side, name):
+        key = (side, name)
+        if key not in self._cache:
+            g = self._gathered(side, self.fields[name], name)
+            self._cache[key] = materialise(g, g.reshape(-1)) if _inexact(g) else g
+        return self._cache[key]
 
     def sides(self):
         i_side = Side(lambda k: self.fields[k][:, None])
-        j_side = Side(self._gather)
+        j_side = Side(lambda k: self._take("j", k))
         return i_side, j_side
+
+    def total(self, out):
+        """Σ over each cloud's pairs of a pytree of per-pair arrays."""
+        return jax.tree_util.tree_map(lambda a: jnp.sum(a, axis=1), out)
 
     def pass_(self, term, aux=None):
         i_side, j_side = self.sides()
         out = term(i_side, j_side, self.mask) if aux is None else term(i_side, j_side,
                                                                        self.mask, aux)
-        return jax.tree_util.tree_map(lambda a: jnp.sum(a, axis=1), out)
+        return self.total(out)
 
 
-def evaluate_rates_nd(clouds: Clouds, table: NeighbourTable, mats: MaterialTable, params: Params,
+class PairFrame(TableFrame):
+    """Per-cloud fields and the pair passes over a :class:`~pecm_jax.cells.PairList`: both
+    sides are gathers of the list's (i, j), each materialised once per frame, and the sums
+    over each cloud's pairs are segment sums over the sorted i."""
+
+    def _mask(self):
+        return self.table.mask
+
+    def _gathered(self, side, a, name):
+        return a[getattr(self.table, side)]
+
+    def sides(self):
+        return Side(lambda k: self._take("i", k)), Side(lambda k: self._take("j", k))
+
+    def total(self, out):
+        seg = lambda a: jax.ops.segment_sum(a, self.table.i, num_segments=self.n,
+                                            indices_are_sorted=True)
+        return jax.tree_util.tree_map(seg, out)
+
+
+def evaluate_rates_nd(clouds: Clouds, table: NeighbourTable | PairList, mats: MaterialTable, params: Params,
                       opts: Options, scheme: Scheme | None = None, box=None) -> Rates:
     """Time derivatives of (**x**, **v**, ρ, e, h) of every cloud in d dimensions (``clouds.x``
     and ``clouds.v`` of shape (N, d)) over the neighbour ``table``
-    (:func:`pecm_jax.cells.find_neighbours`): d**x**/dt = **v**, dh/dt = −(h/(d ρ)) dρ/dt, and
+    (:func:`pecm_jax.cells.find_neighbours`, :func:`~pecm_jax.cells.find_gather`) or pair list
+    (:func:`pecm_jax.cells.find_pair_list`): d**x**/dt = **v**, dh/dt = −(h/(d ρ)) dρ/dt, and
     the scheme's dρ/dt, d**v**/dt, de/dt from its pair terms. ``box``: the periodic axes (as in
     :func:`~pecm_jax.cells.find_neighbours`). The table's overflow flag is not read here: the
     integrator carries it in the run's status. Returns, as in 1D, the count of real clouds
@@ -144,9 +173,8 @@ def evaluate_rates_nd(clouds: Clouds, table: NeighbourTable, mats: MaterialTable
     f.update(scheme.cloud_fields({**f, "material": clouds.material}, opts, mats))
     if opts.heat_pairs == "same_material":
         f["mat"] = clouds.material
-    fr = TableFrame(table, f, box)
+    fr = PairFrame(table, f, box) if isinstance(table, PairList) else TableFrame(table, f, box)
     n_c = opts.n_c
-    h_i = h
 
     def pair_geometry_nd(I, J, M):
         r = jnp.where(M[..., None], pair_separation(I["x"], J["x"], box), 0.0)
@@ -170,9 +198,9 @@ def evaluate_rates_nd(clouds: Clouds, table: NeighbourTable, mats: MaterialTable
     for wname in scheme.weights:
         wj = jnp.where(fr.mask, j_side[wname], 0.0)
         if n_c == 0:
-            mom[wname] = jnp.sum(jnp.where(fr.mask, wj * g0.w, 0.0), axis=1)
+            mom[wname] = fr.total(jnp.where(fr.mask, wj * g0.w, 0.0))
         else:
-            mom[wname] = moment_matrix(wj, g0.w, g0.r, h_i, fr.mask)
+            mom[wname] = fr.total(moment_terms(wj, g0.w, g0.r, i_side["h"], fr.mask))
     real = clouds.active & ~clouds.ghost
     singular = jnp.zeros(real.shape, bool)
     coef = {}
@@ -195,11 +223,11 @@ def evaluate_rates_nd(clouds: Clouds, table: NeighbourTable, mats: MaterialTable
         pv = dict(g=g, M=M, sp=sp, b_j=jnp.where(M, J["b"], 0.0),
                   v_ij=jnp.where(M[..., None], I["v"] - J["v"], 0.0), r_pair=g.r)
         for wname in scheme.weights:
-            a0, a1 = I[f"a0_{wname}"][:, 0], I[f"a1_{wname}"][:, 0, :]
+            a0, a1 = I[f"a0_{wname}"], I[f"a1_{wname}"]
             if n_c == 0:
-                grad = a0[:, None, None] * g.dw
+                grad = a0[..., None] * g.dw
             else:
-                grad = corrected_kernel_nd(a0, a1, g.w, g.dw, g.r, h_i)[1]
+                grad = corrected_kernel_nd(a0, a1, g.w, g.dw, g.r, I["h"])[1]
             pv[f"grad_{wname}"] = jnp.where(M[..., None], grad, 0.0)
         return pv
 

@@ -30,7 +30,8 @@ import jax.numpy as jnp
 from jaxtyping import Array
 
 from .cells import (MAX_CANDIDATES, MAX_TABLE, STENCIL_MAX, CellCapacity, GatherCapacity,
-                    allocate_cells, allocate_gather, find_gather, find_neighbours)
+                    PairCapacity, allocate_cells, allocate_gather, allocate_pair_list,
+                    find_gather, find_neighbours, find_pair_list)
 from .engine import PAIR_ADJOINTS, PAIR_LOOPS, evaluate_rates
 from .engine_nd import check_options_nd, evaluate_rates_nd
 from .exceptions import InputError
@@ -124,19 +125,21 @@ class Model(eqx.Module):
 class ModelND(eqx.Module):
     """What a run in d = 1, 2, 3 dimensions needs besides the clouds (positions and velocities
     (N, d)) and the parameters: the materials and t_end (arrays), and, static, the options,
-    the neighbour capacity (:class:`~pecm_jax.cells.GatherCapacity`: the gather search of
-    :func:`~pecm_jax.cells.find_gather`, free space and ``kernel_h='h_i'``; or
+    the neighbour capacity (:class:`~pecm_jax.cells.PairCapacity`: the gather search's pair
+    list, :func:`~pecm_jax.cells.find_pair_list`, free space and ``kernel_h='h_i'``, what
+    free-space scenes use; :class:`~pecm_jax.cells.GatherCapacity`: the same search into a
+    padded table, :func:`~pecm_jax.cells.find_gather`; or
     :class:`~pecm_jax.cells.CellCapacity`: the cell list of
     :func:`~pecm_jax.cells.find_neighbours`), the periodic axes ``box``
     (per axis None or (lo, hi), as :func:`pecm_jax.cells.find_neighbours` takes it), the number
     of clouds (for the memory bound), the diagnostics switch and the scheme. Runs through the
     same :func:`step`, :func:`advance` and driver as :class:`Model`; the pair engine is
-    :func:`pecm_jax.engine_nd.evaluate_rates_nd` over the cell list."""
+    :func:`pecm_jax.engine_nd.evaluate_rates_nd` over the list or table."""
 
     mats: MaterialTable
     t_end: Array
     opts: Options = eqx.field(static=True)
-    capacity: CellCapacity | GatherCapacity = eqx.field(static=True)
+    capacity: CellCapacity | GatherCapacity | PairCapacity = eqx.field(static=True)
     n_clouds: int = eqx.field(static=True)
     dim: int = eqx.field(static=True, default=2)
     box: tuple | None = eqx.field(static=True, default=None)
@@ -149,9 +152,9 @@ class ModelND(eqx.Module):
         if not isinstance(self.opts, Options):
             raise TypeError(f"ModelND.opts must be a pecm_jax.Options, got "
                             f"{type(self.opts).__name__}")
-        if not isinstance(self.capacity, (CellCapacity, GatherCapacity)):
-            raise TypeError(f"ModelND.capacity must be a pecm_jax.cells.CellCapacity or "
-                            f"GatherCapacity, got {self.capacity!r}")
+        if not isinstance(self.capacity, (CellCapacity, GatherCapacity, PairCapacity)):
+            raise TypeError(f"ModelND.capacity must be a pecm_jax.cells.CellCapacity, "
+                            f"GatherCapacity or PairCapacity, got {self.capacity!r}")
         sch = self.scheme
         if sch is not None and not isinstance(sch, Scheme):
             raise TypeError(f"ModelND.scheme must be a pecm_jax.schemes.Scheme, got {sch!r}")
@@ -166,17 +169,19 @@ class ModelND(eqx.Module):
             self.box = tuple(None if b is None else (float(b[0]), float(b[1]))
                              for b in self.box)
         check_options_nd(self.opts, self.dim)
-        if isinstance(self.capacity, GatherCapacity) and (
+        if isinstance(self.capacity, (GatherCapacity, PairCapacity)) and (
                 self.opts.kernel_h != "h_i" or any(b is not None for b in self.box or ())):
-            raise InputError("the gather search (GatherCapacity) finds the pairs of "
-                             "kernel_h='h_i' in free space; a periodic box or kernel_h='h_ij' "
-                             "takes the cell list (CellCapacity)")
+            raise InputError(f"the gather search ({type(self.capacity).__name__}) finds the "
+                             "pairs of kernel_h='h_i' in free space; a periodic box or "
+                             "kernel_h='h_ij' takes the cell list (CellCapacity)")
 
     def reallocated(self, need) -> "ModelND":
         """This model with twice the capacity (the driver grows it from the state instead,
         :meth:`regrown`)."""
         cap = self.capacity
-        if isinstance(cap, GatherCapacity):
+        if isinstance(cap, PairCapacity):
+            cap = PairCapacity(2 * cap.candidates, 2 * cap.pairs, min(STENCIL_MAX, 2 * cap.stencil))
+        elif isinstance(cap, GatherCapacity):
             cap = GatherCapacity(2 * cap.candidates, 2 * cap.per_cloud,
                                  min(STENCIL_MAX, 2 * cap.stencil))
         else:
@@ -184,16 +189,23 @@ class ModelND(eqx.Module):
         return dataclasses.replace(self, capacity=cap)
 
     def regrown(self, clouds: Clouds) -> "ModelND":
-        """This model with room for the neighbours of ``clouds`` with 1.5 × their needs (more
-        than a first allocation's 1.25: a compressing flow keeps filling its cells, and each
-        capacity is a compile of its own), never less than it has; where that is not more than it has (the
-        refused stage needed more than the state it started from), twice the capacity."""
+        """This model with room for the neighbours of ``clouds`` (the state before a refused
+        step) with 1.5 × their needs (more than a first allocation's 1.25: a compressing flow
+        keeps filling its cells, and each capacity is a compile of its own), never less than
+        it has. A gather search's stencil grows by one cell beyond the state's need (the
+        refused stage may reach one further; a stencil cell is cheap, where doubling the lists
+        for it would double every later pass); where nothing would grow, twice the capacity."""
         support = get_kernel(self.opts.kernel).support
         cap = self.capacity
-        if isinstance(cap, GatherCapacity):
+        if isinstance(cap, PairCapacity):
+            new = allocate_pair_list(clouds.x, clouds.h, clouds.active, support, headroom=1.5)
+            new = PairCapacity(max(new.candidates, cap.candidates), max(new.pairs, cap.pairs),
+                               min(STENCIL_MAX, max(new.stencil, cap.stencil + 1)))
+        elif isinstance(cap, GatherCapacity):
             new = allocate_gather(clouds.x, clouds.h, clouds.active, support, headroom=1.5)
             new = GatherCapacity(max(new.candidates, cap.candidates),
-                                 max(new.per_cloud, cap.per_cloud), max(new.stencil, cap.stencil))
+                                 max(new.per_cloud, cap.per_cloud),
+                                 min(STENCIL_MAX, max(new.stencil, cap.stencil + 1)))
         else:
             new = allocate_cells(clouds.x, clouds.h, clouds.active, support,
                                  self.opts.kernel_h, self.box, headroom=1.5)
@@ -206,6 +218,8 @@ class ModelND(eqx.Module):
         """The table (and the gather search's candidate list) within the memory bounds
         (:data:`pecm_jax.cells.MAX_TABLE`, :data:`pecm_jax.cells.MAX_CANDIDATES`)."""
         cap = self.capacity
+        if isinstance(cap, PairCapacity):
+            return cap.fits()
         if isinstance(cap, GatherCapacity):
             return (self.n_clouds * cap.per_cloud <= MAX_TABLE
                     and cap.candidates <= MAX_CANDIDATES)
@@ -218,19 +232,26 @@ class ModelND(eqx.Module):
             raise InputError(f"the model is {self.dim}-dimensional and the clouds' positions "
                              f"have shape {tuple(at.x.shape)}")
         support = get_kernel(self.opts.kernel).support
+        if isinstance(self.capacity, PairCapacity):
+            pl = find_pair_list(at.x, at.h, at.active, self.capacity, support)
+            r = evaluate_rates_nd(at, pl, self.mats, params, self.opts, self.scheme, self.box)
+            return self._refused_if(pl.overflow, r), pl.overflow, pl.first_overflow, pl.need_pairs
         if isinstance(self.capacity, GatherCapacity):
             t, _ = find_gather(at.x, at.h, at.active, self.capacity, support)
         else:
             t = find_neighbours(at.x, at.h, at.active, self.capacity, support,
                                 self.opts.kernel_h, self.box)
         r = evaluate_rates_nd(at, t, self.mats, params, self.opts, self.scheme, self.box)
-        # rates over a table that overflowed miss pairs: they are not applied (zero), so that
-        # the step is refused as an overflow, which the driver reallocates, and not for the
-        # state those rates would make
-        r = jax.tree_util.tree_map(
-            lambda a: jnp.where(t.overflow, jnp.zeros_like(a), a)
+        return self._refused_if(t.overflow, r), t.overflow, t.first_overflow, t.need_cloud
+
+    @staticmethod
+    def _refused_if(overflow, r):
+        """Rates over a list or table that overflowed miss pairs: they are not applied (zero),
+        so that the step is refused as an overflow, which the driver reallocates, and not for
+        the state those rates would make."""
+        return jax.tree_util.tree_map(
+            lambda a: jnp.where(overflow, jnp.zeros_like(a), a)
             if jnp.issubdtype(a.dtype, jnp.floating) else a, r)
-        return r, t.overflow, t.first_overflow, t.need_cloud
 
 
 class Status(eqx.Module):

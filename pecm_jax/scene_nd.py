@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import initial as init_fields
-from .cells import CellCapacity, GatherCapacity
+from .cells import CellCapacity, PairCapacity
 from .exceptions import InputError
 from .integrate import ModelND
 from .kernels import get_kernel
@@ -288,7 +288,7 @@ def build_nd(scene: SceneND, method: str = "pecm", *, dx: float | None = None, d
                     active=jnp.ones(n, bool))
     free = all(b is None for b in scene.box) and opts.kernel_h == "h_i"
     model = ModelND(mats=mtab, t_end=jnp.asarray(scene.t_end, dtype), opts=opts,
-                    capacity=GatherCapacity(1, 1, 1) if free else CellCapacity(1, 1),
+                    capacity=PairCapacity(1, 1, 1) if free else CellCapacity(1, 1),
                     n_clouds=n, dim=scene.dim, box=scene.box, check=check)
     params = Params.make(dtype, **dict(scene.params))
     return SetupND(scene=scene, clouds=clouds, model=model, params=params,

@@ -256,34 +256,82 @@ def singular_moments(mom, n_c: int):
 
 # ----- the correction in d dimensions (the (d + 1) × (d + 1) moment system) ---------------------
 
-def moment_matrix(weight_j, w, r, h_i, mask):
-    """M_i = Σ_j ω_j W_ij P_ij P_ijᵀ with P_ij = (1, r_ij/h_i), the moment system of eqs. (9)–(10)
-    (ω_j = b_j) and (17)–(18) (ω_j = m_j) for n_c = 1 in d dimensions, over a neighbour table:
-    ``weight_j``, ``w``, ``mask`` of shape (N, K), ``r`` (N, K, d), ``h_i`` (N,). Scaling r by h_i
-    keeps M dimensionless (its conditioning independent of the units); returns (N, d+1, d+1)."""
-    p = jnp.concatenate([jnp.ones(r.shape[:-1] + (1,), r.dtype), r / h_i[:, None, None]], axis=-1)
+def moment_terms(weight_j, w, r, h_i, mask):
+    """ω_j W_ij P_ij P_ijᵀ of each pair, P_ij = (1, **r**_ij/h_i): the terms of the moment system
+    of eqs. (9)–(10) (ω_j = b_j) and (17)–(18) (ω_j = m_j) for n_c = 1 in d dimensions, in any
+    layout: ``weight_j``, ``w``, ``mask`` of the pairs' shape, ``r`` with a trailing d, ``h_i``
+    broadcastable to the pairs. Scaling r by h_i keeps M dimensionless (its conditioning
+    independent of the units); returns the pairs' shape + (d+1, d+1)."""
+    p = jnp.concatenate([jnp.ones(r.shape[:-1] + (1,), r.dtype), r / h_i[..., None]], axis=-1)
     ww = jnp.where(mask, weight_j * w, 0.0)
-    return jnp.einsum("nk,nka,nkb->nab", ww, p, p)
+    return ww[..., None, None] * p[..., :, None] * p[..., None, :]
+
+
+def moment_matrix(weight_j, w, r, h_i, mask):
+    """M_i = Σ_j ω_j W_ij P_ij P_ijᵀ (eqs. 9–10, 17–18 for n_c = 1 in d dimensions) over a
+    neighbour table: ``weight_j``, ``w``, ``mask`` of shape (N, K), ``r`` (N, K, d), ``h_i``
+    (N,); the sum over each row of :func:`moment_terms`. Returns (N, d+1, d+1)."""
+    return jnp.sum(moment_terms(weight_j, w, r, h_i[:, None], mask), axis=1)
+
+
+def _eliminate(m, rhs=None):
+    """Gaussian elimination of a batch of symmetric (d+1) × (d+1) moment matrices (d + 1 ≤ 4),
+    unrolled over the rows and vectorised over the clouds (a batched LAPACK call costs
+    microseconds a matrix on the CPU): the pivots (whose product is det M), and, given
+    ``rhs`` (…, d+1), the solution of M a = rhs. No row exchanges: M is positive semidefinite,
+    so the pivots are ≥ 0, and a matrix with a pivot that is not positive is singular (the
+    caller keeps the solve away from it, double-where)."""
+    n1 = m.shape[-1]
+    a = [[m[..., r, c] for c in range(n1)] for r in range(n1)]
+    b = None if rhs is None else [rhs[..., r] for r in range(n1)]
+    piv = []
+    for k in range(n1):
+        p = a[k][k]
+        piv.append(p)
+        ok = p > 0.0
+        inv_p = jnp.where(ok, 1.0 / jnp.where(ok, p, 1.0), 0.0)
+        for r in range(k + 1, n1):
+            f = a[r][k] * inv_p
+            a[r] = [a[r][c] - f * a[k][c] for c in range(n1)]
+            if b is not None:
+                b[r] = b[r] - f * b[k]
+    if b is None:
+        return piv, None
+    x = [None] * n1
+    for k in reversed(range(n1)):
+        acc = b[k]
+        for c in range(k + 1, n1):
+            acc = acc - a[k][c] * x[c]
+        ok = piv[k] > 0.0
+        x[k] = jnp.where(ok, acc / jnp.where(ok, piv[k], 1.0), 0.0)
+    return piv, jnp.stack(x, axis=-1)
 
 
 def singular_moment_matrix(m, rtol: float = 1e-10):
-    """Where the d-dimensional moment matrix of :func:`moment_matrix` is singular (its smallest
-    eigenvalue below ``rtol`` of its largest: the neighbours do not span the d directions, e.g.
-    clouds on a line in 2D), so that :func:`correction_coefficients_nd` falls back to n_c = 0."""
-    ev = jnp.linalg.eigvalsh(jax.lax.stop_gradient(m))
-    return ~(ev[..., 0] > rtol * jnp.maximum(ev[..., -1], jnp.finfo(m.dtype).tiny))
+    """Where the d-dimensional moment matrix of :func:`moment_matrix` is singular: det M below
+    ``rtol`` of the product of its diagonal (the test of :func:`singular_moments` in 1D,
+    det < 1e-10 m0 m2; the ratio is 1 for a diagonal M and 0 when the neighbours do not span
+    the d directions, e.g. clouds on a line in 2D), so that :func:`correction_coefficients_nd`
+    falls back to n_c = 0."""
+    m = jax.lax.stop_gradient(m)
+    piv, _ = _eliminate(m)
+    det, diag = piv[0], m[..., 0, 0]
+    for k in range(1, m.shape[-1]):
+        det, diag = det * piv[k], diag * m[..., k, k]
+    return ~(det > rtol * jnp.maximum(diag, jnp.finfo(m.dtype).tiny))
 
 
 def correction_coefficients_nd(m, singular):
     """The correction C_ij = a0_i + a1_i · r_ij/h_i that satisfies the consistency conditions
     Σ_j ω_j C_ij W_ij P_ij = e_0 (eqs. 9–10, 17–18 with n_c = 1 in d dimensions): (a0, a1) =
-    M_i⁻¹ e_0; where ``singular``, the n_c = 0 correction a0 = 1/M_00, a1 = 0 (double-where: the
-    solve never sees a singular matrix). Returns a0 (N,) and a1 (N, d)."""
+    M_i⁻¹ e_0 (:func:`_eliminate`); where ``singular``, the n_c = 0 correction a0 = 1/M_00,
+    a1 = 0 (double-where: the solve never sees a singular matrix). Returns a0 (N,) and a1
+    (N, d)."""
     n1 = m.shape[-1]
     eye = jnp.eye(n1, dtype=m.dtype)
     m_safe = jnp.where(singular[:, None, None], eye, m)
     e0 = jnp.zeros((m.shape[0], n1), m.dtype).at[:, 0].set(1.0)
-    a = jnp.linalg.solve(m_safe, e0[..., None])[..., 0]
+    _, a = _eliminate(m_safe, e0)
     m00 = m[:, 0, 0]
     pos = m00 > 0.0
     shepard = jnp.where(pos, 1.0 / jnp.where(pos, m00, 1.0), 0.0)
@@ -295,10 +343,14 @@ def correction_coefficients_nd(m, singular):
 def corrected_kernel_nd(a0, a1, w, dw, r, h_i):
     """W^X_ij = C_ij W_ij and its gradient with the coefficients held fixed (eqs. 8, 16 in d
     dimensions): ∇_i W^X_ij = C_ij ∇_iW_ij + W_ij a1_i / h_i, with C_ij = a0_i + a1_i · r_ij/h_i.
-    ``w`` (N, K), ``dw`` and ``r`` (N, K, d); returns (W^X (N, K), ∇W^X (N, K, d))."""
-    inv_h = (1.0 / h_i)[:, None]
-    c = a0[:, None] + jnp.einsum("nd,nkd->nk", a1, r) * inv_h
-    return c * w, c[..., None] * dw + (w * inv_h)[..., None] * a1[:, None, :]
+    ``w`` of the pairs' shape, ``dw`` and ``r`` with a trailing d; ``a0``, ``h_i`` (and ``a1``
+    with its trailing d) broadcastable to the pairs, or per cloud over a table ((N,) and (N, d)
+    against (N, K)). Returns (W^X, ∇W^X)."""
+    if a0.ndim < w.ndim:                  # per cloud, over the rows of a table
+        a0, a1, h_i = a0[:, None], a1[:, None, :], h_i[:, None]
+    inv_h = 1.0 / h_i
+    c = a0 + jnp.sum(a1 * r, axis=-1) * inv_h
+    return c * w, c[..., None] * dw + (w * inv_h)[..., None] * a1
 
 
 def corrected_gradient(a0, a1, geo: PairGeometry, n_c: int):

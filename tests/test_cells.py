@@ -216,15 +216,39 @@ def test_gather_search_matches_brute_force_with_a_30x_spread_and_far_clouds(d):
     assert len(ref) > 3 * len(x)
 
 
-def test_gather_search_with_clustered_and_non_finite_clouds():
+_pair_list = jax.jit(cells.find_pair_list, static_argnums=(3, 4))
+
+
+def _assert_pair_list_exact(x, h, act, capacity=None):
+    cap = capacity or cells.allocate_pair_list(x, h, act)
+    pl = _pair_list(jnp.asarray(x), jnp.asarray(h), jnp.asarray(act), cap, 2.0)
+    assert not bool(pl.overflow)
+    i, j = cells.pair_list_pairs(pl)
+    assert np.all(np.diff(np.asarray(pl.i)) >= 0)           # sorted, padding included
+    pairs = set(zip(i.tolist(), j.tolist()))
+    assert len(pairs) == len(i)                              # no pair twice
+    assert pairs == _reference(x, h, act, "h_i", None)
+    assert int(pl.need_pairs) == len(i)
+    np.testing.assert_array_equal(np.asarray(pl.count), np.bincount(i, minlength=len(x)))
+    return pl
+
+
+@pytest.mark.parametrize("layout", ["table", "list"])
+def test_gather_search_with_clustered_and_non_finite_clouds(layout):
+    """Clustered clouds (150 within 0.01 of the origin) among scattered ones, one with a NaN
+    position and one with an infinite h: exact, and the two non-finite clouds in no pair —
+    into the padded table and into the pair list."""
     rng = np.random.default_rng(1)
     x = np.concatenate([rng.normal(0.0, 0.01, (150, 2)), rng.uniform(-1, 1, (150, 2))])
     h = np.full(300, 0.02)
     act = np.ones(300, bool)
     x[7] = np.nan
     h[9] = np.inf
-    t, ref = _assert_gather_exact(x, h, act)
-    assert not any(7 in p or 9 in p for p in ref)
+    if layout == "table":
+        t, ref = _assert_gather_exact(x, h, act)
+        assert not any(7 in p or 9 in p for p in ref)
+    else:
+        t = _assert_pair_list_exact(x, h, act)
     assert int(t.count[7]) == 0 and int(t.count[9]) == 0
 
 
@@ -238,6 +262,32 @@ def test_gather_search_overflows_with_its_needs_and_the_grown_capacity_is_exact(
         assert bool(t.overflow)
         grown = small.grown(int(t.need_cell), int(t.need_cloud), int(s_need))
         _assert_gather_exact(x, h, act, grown)
+
+
+@pytest.mark.parametrize("d", [pytest.param(1, marks=pytest.mark.slow), 2,
+                               pytest.param(3, marks=pytest.mark.slow)])
+def test_pair_list_matches_brute_force_with_a_30x_spread_and_far_clouds(d):
+    x, h, act = _adversarial(d)
+    _assert_pair_list_exact(x, h, act)
+
+
+def test_pair_list_overflows_with_its_needs_and_the_grown_capacity_is_exact():
+    """Too few candidate slots, pair slots or stencil cells: the list is flagged with the
+    counts needed (the pairs' count exact when the candidates fit), and the capacity grown
+    from them holds every pair."""
+    x, h, act = _adversarial(2)
+    cap = cells.allocate_pair_list(x, h, act)
+    full = _pair_list(jnp.asarray(x), jnp.asarray(h), jnp.asarray(act), cap, 2.0)
+    for small in (cells.PairCapacity(cap.candidates // 2, cap.pairs, cap.stencil),
+                  cells.PairCapacity(cap.candidates, int(full.need_pairs) - 1, cap.stencil),
+                  cells.PairCapacity(cap.candidates, cap.pairs, 1)):
+        pl = _pair_list(jnp.asarray(x), jnp.asarray(h), jnp.asarray(act), small, 2.0)
+        assert bool(pl.overflow)
+        if small.candidates == cap.candidates and small.stencil == cap.stencil:
+            assert int(pl.need_pairs) == int(full.need_pairs)
+            assert int(pl.count[pl.first_overflow]) > 0
+        grown = small.grown(int(pl.need_candidates), int(pl.need_pairs), int(pl.need_stencil))
+        _assert_pair_list_exact(x, h, act, grown)
 
 
 @pytest.mark.slow
