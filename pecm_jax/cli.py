@@ -118,8 +118,7 @@ def _cmd_run_nd(args):
               on_error="return")
     cap = res.setup.model.capacity
     print(f"steps={res.steps} t={res.t:.6g} wall={res.wall_time:.3f}s compile={res.compile_time:.2f}s "
-          f"capacity={cap.per_cell}/cell {cap.per_cloud}/cloud "
-          f"(reallocations {res.reallocations}) status={describe(res.status)}")
+          f"capacity={cap} (reallocations {res.reallocations}) status={describe(res.status)}")
     if res.fallback_steps:
         print(f"n_c = 1 fell back to n_c = 0 (a singular moment matrix) in {res.fallback_steps} "
               f"steps, at most {res.fallback_max} clouds at once")

@@ -37,6 +37,19 @@ def test_cli_scenes_exact_and_run(tmp_path, capsys):
     assert main(["run", "no_such_scene"]) == 2
 
 
+def test_cli_runs_a_2d_scene_with_its_score_figure_and_vtk(tmp_path, capsys):
+    """`pecm-jax run noh2d` at a coarse spacing: status ok, the capacity and the L1 score and
+    Noh's plateau printed, a figure and ParaView point data written."""
+    png, vtk = tmp_path / "noh.png", tmp_path / "vtk"
+    assert main(["run", "noh2d", "--dx", "0.2", "--t-end", "0.1", "--plot", str(png),
+                 "--vtk", str(vtk), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "status=ok" in out and "PairCapacity(" in out
+    assert "volume-weighted L1 error: rho=" in out and "plateau=" in out
+    assert png.stat().st_size > 10_000
+    assert any(vtk.iterdir())
+
+
 # The faint precursor at the far-field edge clouds at t_end, 2 mm: bounds on |ρ/ρ_K − 1| and
 # |v − v_K| (m/s) per scene, 1.5x the largest of its two districts measured on 2026-12-18
 # (Model 1 4.7e-6 and 0.033 m/s, Model 3 1.4e-7 and 6.2e-4 m/s, Model 4 2.1e-6 and 0.012 m/s)
