@@ -113,16 +113,20 @@ def score(scene, x, v, rho, p, e, m, t: float) -> dict:
             "rho": {"L1": float(np.sum(w * np.abs(rho - g["rho"])))},
             "p": {"L1": float(np.sum(w * np.abs(p - g["p"])))}}
     elif kind == "riemann":
-        rs = scene.regions
-        left, right = rs[0], rs[1]
-        sol = solve(left.material, left.rho, 0.0, left.p, right.material, right.rho, 0.0,
-                    right.p)
+        # the 1D problem along the normal: the first two material regions (the left one on
+        # the normal's minus side), each with its velocity along the normal (a plate impact)
+        left, right = [r for r in scene.regions if not r.region.vacuum][:2]
         th = math.radians(scene.rotation)
         n0 = np.asarray(args.get("normal", (1.0, 0.0)), np.float64)
         rot = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
         n = rot @ n0
+        u_l, u_r = (float(np.dot(np.asarray(r.v, np.float64), n0)) for r in (left, right))
+        sol = solve(left.material, left.rho, u_l, left.p, right.material, right.rho, u_r,
+                    right.p)
         tvec = np.array([-n[1], n[0]])
-        c = scene.centre
+        c = np.asarray(args["origin"], np.float64) if "origin" in args else scene.centre
+        if "origin" in args:                  # turned with the scene about its centre
+            c = scene.centre + rot @ (c - scene.centre)
         tang = np.abs((x - c) @ tvec)
         valid = tang < args.get("tangential", 0.2)
         s_range = tuple(args.get("s_range", (-0.4, 0.4)))

@@ -17,7 +17,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pecm_jax.cells import CellCapacity, GatherCapacity, allocate_cells, find_neighbours
+from pecm_jax.cells import (CellCapacity, PairCapacity, allocate_cells,
+                            allocate_gather, allocate_pair_list, find_gather, find_neighbours,
+                            find_pair_list)
 from pecm_jax.driver import initial_capacity, run
 from pecm_jax.engine import evaluate_rates
 from pecm_jax.engine_nd import evaluate_rates_nd
@@ -31,6 +33,9 @@ from pecm_jax.scene_nd import (SceneNDError, build_nd, list_scenes_nd, load_scen
                                scene_nd_from_dict)
 from pecm_jax.scheme import Options, Params
 from pecm_jax.state import Clouds, MaterialTable
+from pecm_jax.scheme import eos
+from pecm_jax.exact import solve
+from pecm_jax.verify_nd import score
 
 
 def _rates_1d_and_nd(name, method, n_c):
@@ -155,6 +160,44 @@ def test_rates_rotate_with_the_cloud():
                                atol=1e-12 * np.abs(np.asarray(r.rho)).max())
 
 
+@pytest.mark.parametrize("method,n_c", [("pecm", 1), pytest.param("pecm", 0, marks=pytest.mark.slow),
+                                        pytest.param("rkpm", 1, marks=pytest.mark.slow)])
+def test_pair_list_gives_the_table_rates(method, n_c):
+    """The rates over the pair list (what free-space runs use) are the rates over the padded
+    table of the same search, to 1e-12 of their scale, on a deformed state: a Noh cloud with
+    its inner disc squeezed ×4 in area and h halved there, jittered, so that the clouds' counts
+    of pairs spread from under half to over 1.4 × their mean."""
+    su = build_nd(load_scene_nd("noh2d"), method, dx=0.1)
+    cl = su.clouds
+    x = np.asarray(cl.x)
+    rng = np.random.default_rng(3)
+    inner = np.linalg.norm(x, axis=1) < 0.5
+    x = np.where(inner[:, None], 0.5 * x, x) + 0.02 * rng.uniform(-1, 1, x.shape)
+    h = np.where(inner, 0.5, 1.0) * np.asarray(cl.h)
+    rho = np.where(inner, 4.0, 1.0) * np.asarray(cl.rho)
+    e = 0.1 + rng.uniform(size=len(h))
+    cl = eqx.tree_at(lambda c: (c.x, c.h, c.rho, c.e), cl,
+                     tuple(jnp.asarray(a) for a in (x, h, rho, e)))
+    opts = dataclasses.replace(su.model.opts, n_c=n_c)
+    support = get_kernel(opts.kernel).support
+    gcap = allocate_gather(cl.x, cl.h, cl.active, support)
+    pcap = allocate_pair_list(cl.x, cl.h, cl.active, support)
+
+    @jax.jit
+    def both(cl):
+        table, _ = find_gather(cl.x, cl.h, cl.active, gcap, support)
+        pl = find_pair_list(cl.x, cl.h, cl.active, pcap, support)
+        return (table.count, evaluate_rates_nd(cl, table, su.model.mats, su.params, opts),
+                evaluate_rates_nd(cl, pl, su.model.mats, su.params, opts))
+
+    count, ra, rb = both(cl)
+    assert int(jnp.max(count)) > 1.4 * float(jnp.mean(count))
+    for k in ("rho", "v", "e", "h"):
+        a, b = np.asarray(getattr(ra, k)), np.asarray(getattr(rb, k))
+        assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a)), k
+    assert int(ra.fallback) == int(rb.fallback)
+
+
 @pytest.mark.slow
 def test_capacity_grows_without_dropping_pairs():
     """A Noh run on the cell list started from a capacity of one cloud per cell grows it
@@ -167,7 +210,7 @@ def test_capacity_grows_without_dropping_pairs():
     a = run(tiny, allocate=False, progress=False)
     b = run(su, progress=False)
     assert a.reallocations >= 1 and a.setup.model.capacity != CellCapacity(1, 1)
-    assert isinstance(b.setup.model.capacity, GatherCapacity)
+    assert isinstance(b.setup.model.capacity, PairCapacity)
     assert a.steps == b.steps
     for k in ("x", "v", "rho", "e", "h"):       # a wider table sums in another order
         np.testing.assert_allclose(np.asarray(getattr(a.clouds, k)),
@@ -230,8 +273,8 @@ def test_gradient_through_a_2d_run_matches_central_differences():
     su = build_nd(load_scene_nd("noh2d").replace(t_end=0.5), "pecm", dx=0.2)
     m0 = initial_capacity(su.model, su.clouds)
     cap = m0.capacity                   # room for the compression of the six steps
-    model = dataclasses.replace(m0, capacity=GatherCapacity(4 * cap.candidates,
-                                                            4 * cap.per_cloud, cap.stencil + 2))
+    model = dataclasses.replace(m0, capacity=PairCapacity(4 * cap.candidates, 4 * cap.pairs,
+                                                          cap.stencil + 2))
     carry0 = init_carry(su.clouds)
     end, _ = jax.jit(lambda c: advance(c, model, su.params, 1, 6))(carry0)
     assert int(end.status.code) == 0 and int(end.step) == 6     # the steps were taken
@@ -252,6 +295,7 @@ def test_gradient_through_a_2d_run_matches_central_differences():
 
 
 COARSE = {"noh2d": 0.2, "noh3d": 0.4, "sedov2d": 0.104, "sedov3d": 0.2, "gresho": 0.0625,
+          "plate_impact2d": 4e-4,
           "sod2d": 0.1, "riemann2d": 0.1, "kh2d": 0.0625}
 
 
@@ -287,3 +331,41 @@ def test_every_shipped_scene_runs_a_few_steps(name):
     assert res.steps == 20 or res.status["name"].startswith("step limit"), res.status
     for k in ("x", "v", "rho", "e", "h"):
         assert np.all(np.isfinite(np.asarray(getattr(res.clouds, k)))), (name, k)
+
+
+@pytest.mark.slow
+def test_plate_impact_centre_line_follows_the_1d_impact():
+    """The shipped copper-on-steel plate impact (Mie–Grüneisen, 1 km/s) at a coarse ΔX = 0.2 mm
+    to 0.5 µs: on the centre line (|y| < 1 mm), where the release from the flyer's edges has
+    not arrived, the clouds between the two shocks carry the 1D impact's contact pressure and
+    particle velocity (within 5 %), and the volume-weighted L1 of ρ is under 5 % of the
+    steel's density; the y-momentum stays zero (the scene's symmetry)."""
+    sc = load_scene_nd("plate_impact2d")
+    su = build_nd(sc, "pecm", dx=2e-4)
+    res = run(su, progress=False)
+    assert res.status["code"] == 0 and res.t == pytest.approx(sc.t_end, rel=1e-12)
+    c = res.clouds
+    real = np.asarray(c.active & ~c.ghost)
+    p, _ = eos(c, su.model.mats)
+    f = {k: np.asarray(getattr(c, k))[real] for k in ("x", "v", "rho", "e", "m")}
+    f["p"] = np.asarray(p)[real]
+    s = score(sc, f["x"], f["v"], f["rho"], f["p"], f["e"], f["m"], res.t)
+    left, right = [r for r in sc.regions if not r.region.vacuum]
+    sol = solve(left.material, left.rho, left.v[0], left.p, right.material, right.rho,
+                right.v[0], right.p)
+    x, y = f["x"][:, 0], f["x"][:, 1]
+    ex = sol.sample(jnp.asarray(x), res.t)
+    # the clouds a few spacings inside the shocked zone, on the centre line
+    shocked = (np.abs(y) < 1e-3) & (np.asarray(ex["p"]) > 0.99 * float(sol.p_star))
+    core = shocked & (np.abs(x - float(sol.u_star) * res.t) < 0.5e-3)
+    assert core.sum() > 10
+    np.testing.assert_allclose(np.median(f["p"][core]), float(sol.p_star), rtol=0.05)
+    np.testing.assert_allclose(np.median(f["v"][core, 0]), float(sol.u_star), rtol=0.05)
+    assert s["errors"]["rho"]["L1"] < 0.05 * right.rho
+    # the scene is symmetric about y = 0: no y-momentum, to round-off; the paper's scheme is
+    # not conservative (its corrected gradients are not antisymmetric): the x-momentum moves
+    # by 0.13 % here, bounded at 0.5 %
+    mom0 = np.sum(np.asarray(su.clouds.m)[:, None] * np.asarray(su.clouds.v), axis=0)
+    mom1 = np.sum(f["m"][:, None] * f["v"], axis=0)
+    assert abs(mom1[1]) < 1e-12 * mom0[0]
+    assert abs(mom1[0] / mom0[0] - 1.0) < 5e-3
