@@ -14,10 +14,7 @@ scene (sod2d). ``--precision f32`` runs in float32.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
-import math
-import time
 from pathlib import Path
 
 import jax
@@ -37,11 +34,8 @@ def main(argv=None):
     ap.add_argument("--figures", default=None)
     a = ap.parse_args(argv)
     jax.config.update("jax_enable_x64", a.precision == "f64")
-    import jax.numpy as jnp
-    from pecm_jax.driver import run
-    from pecm_jax.scheme import eos
-    from pecm_jax.scene_nd import build_nd, load_scene_nd
-    from pecm_jax.verify_nd import score
+    from pecm_jax.scene_nd import load_scene_nd
+    from pecm_jax.verify_nd import successive_order, run_scored
 
     base = load_scene_nd(a.scene)
     if a.t_end is not None:
@@ -57,52 +51,33 @@ def main(argv=None):
             prev = None
             for dx in dxs:
                 sc = base if rot is None else base.replace(rotation=rot)
-                su = build_nd(sc, method, dx=dx,
-                              dtype=jnp.float64 if a.precision == "f64" else jnp.float32)
-                t0 = time.perf_counter()
-                res = run(su, on_error="return", progress=True)
-                wall = time.perf_counter() - t0
-                c = res.clouds
-                if a.figures:        # the final state first: a failure below keeps the run
-                    Path(a.figures).mkdir(parents=True, exist_ok=True)
-                    np.savez(Path(a.figures) / f"{sc.name}_{method}_dx{dx:g}_rot{sc.rotation:g}"
-                             ".npz", **res.fields())
-                p, _ = eos(c, su.model.mats)
-                real = np.asarray(c.active & ~c.ghost)
-                s = score(sc, np.asarray(c.x)[real], np.asarray(c.v)[real],
-                          np.asarray(c.rho)[real], np.asarray(p)[real], np.asarray(c.e)[real],
-                          np.asarray(c.m)[real], res.t)
-                err = s["errors"]
+                tag = f"{sc.name}_{method}_dx{dx:g}" + (f"_rot{sc.rotation:g}"
+                                                        if sc.rotation else "")
+
+                def save(res, tag=tag):   # the final state first: a failure below keeps it
+                    if a.figures:
+                        Path(a.figures).mkdir(parents=True, exist_ok=True)
+                        np.savez(Path(a.figures) / f"{tag}.npz", **res.fields())
+
+                row, res, f = run_scored(sc, method, dx, precision=a.precision, save=save)
+                err = row["errors"]
                 vkey = next(k for k in ("v_r", "v_n", "v_phi") if k in err)
-                row = dict(scene=sc.name, method=method, rotation=sc.rotation, dx=dx,
-                           n=su.n_real, n_ghost=su.n_ghost, steps=res.steps, t=res.t,
-                           status=res.status["name"], run_s=res.wall_time,
-                           compile_s=res.compile_time, process_s=wall,
-                           reallocations=res.reallocations,
-                           capacity=dataclasses.asdict(res.setup.model.capacity),
-                           precision=a.precision, n_c=sc.n_c,
-                           **{k: v for k, v in s.items() if k not in ("errors", "kind", "t", "n")},
-                           errors=err)
                 if prev is not None:
-                    row["order_rho"] = math.log(prev["errors"]["rho"]["L1"] /
-                                                err["rho"]["L1"]) / math.log(prev["dx"] / dx)
+                    row["order_rho"] = successive_order(prev, row)
                 extra = " ".join(f"{k}={row[k]:.4g}" for k in (
                     "plateau", "shock_radius", "peak_density", "order_rho") if k in row)
-                print(f"{sc.name:8s} {method:6s} {sc.rotation:4.0f} {dx:8.4g} {su.n_real:7d} "
-                      f"{res.steps:6d} {res.wall_time:8.2f} {res.compile_time:7.2f} "
+                print(f"{sc.name:8s} {method:6s} {sc.rotation:4.0f} {dx:8.4g} {row['n']:7d} "
+                      f"{row['steps']:6d} {row['run_s']:8.2f} {row['compile_s']:7.2f} "
                       f"{err['rho']['L1']:9.3e} {err[vkey]['L1']:9.3e} "
-                      f"{err['p']['L1']:9.3e}  {extra} [{res.status['name']}]", flush=True)
+                      f"{err['p']['L1']:9.3e}  {extra} [{row['status']}]", flush=True)
                 rows.append(row)
                 prev = row
                 if a.figures:
-                    Path(a.figures).mkdir(parents=True, exist_ok=True)
                     from pecm_jax.plotting_nd import field_figure
-                    tag = f"{sc.name}_{method}_dx{dx:g}" + (f"_rot{sc.rotation:g}"
-                                                            if sc.rotation else "")
-                    field_figure(sc, np.asarray(c.x)[real], np.asarray(c.rho)[real],
-                                 np.asarray(p)[real], res.t, Path(a.figures) / f"{tag}.png",
+                    field_figure(sc, f["x"], f["rho"], f["p"], res.t,
+                                 Path(a.figures) / f"{tag}.png",
                                  f"{sc.name}, {method.upper()}, ΔX = {dx:g}, "
-                                 f"{su.n_real} clouds, t = {res.t:.3g}")
+                                 f"{row['n']} clouds, t = {res.t:.3g}")
     if a.json:
         path = Path(a.json)
         data = json.loads(path.read_text()) if path.exists() else {}

@@ -47,7 +47,7 @@ from .exceptions import InputError
 __all__ = ["CellCapacity", "NeighbourTable", "find_neighbours", "allocate_cells",
            "brute_force_pairs", "table_pairs", "MAX_TABLE", "GatherCapacity", "find_gather",
            "allocate_gather", "MAX_CANDIDATES", "STENCIL_MAX", "PairCapacity", "PairList",
-           "find_pair_list", "allocate_pair_list", "pair_list_pairs", "MAX_PAIRS"]
+           "find_pair_list", "allocate_pair_list", "pair_list_pairs", "MAX_PAIRS", "compact"]
 
 # The candidate scan's temporaries per block of clouds (rows × candidates), a few dozen bytes
 # each: the scan goes through the clouds in blocks of about this many entries.
@@ -595,6 +595,19 @@ class PairList(eqx.Module):
     pairs: int = eqx.field(static=True)
 
 
+def compact(keep, size: int):
+    """The indices of the True entries of ``keep``, in order, in ``size`` static slots: a
+    prefix sum gives each its slot and one scatter writes its index there (jittable). Returns
+    (indices (the slots past the count read 0), the slots used, the count needed, each
+    entry's slot); a count above ``size`` is the caller's overflow, never a silent cut."""
+    slot = jnp.cumsum(keep.astype(jnp.int32)) - 1
+    need = slot[-1] + 1
+    dest = jnp.where(keep & (slot < size), slot, size)
+    src = jnp.zeros((size + 1,), jnp.int32).at[dest].set(
+        jnp.arange(keep.shape[0], dtype=jnp.int32))[:size]
+    return src, jnp.arange(size) < need, need, slot
+
+
 def find_pair_list(x, h, active, capacity: PairCapacity, support: float = 2.0) -> PairList:
     """The gather pairs of every cloud (those of :func:`find_gather`) as one list of static
     length ``capacity.pairs`` (jittable; ``capacity`` and ``support`` static), in free space.
@@ -607,13 +620,7 @@ def find_pair_list(x, h, active, capacity: PairCapacity, support: float = 2.0) -
     g = _gather_candidates(x, h, active, capacity.candidates, capacity.stencil, support)
     n, i, keep, act = (g[k] for k in ("n", "i", "keep", "act"))
     p = capacity.pairs
-    slot = jnp.cumsum(keep.astype(jnp.int32)) - 1
-    need_pairs = slot[-1] + 1
-    # each kept candidate's index written to its slot (one scatter), then i and j read there
-    dest = jnp.where(keep & (slot < p), slot, p)
-    src = jnp.zeros((p + 1,), jnp.int32).at[dest].set(
-        jnp.arange(keep.shape[0], dtype=jnp.int32))[:p]
-    mask = jnp.arange(p) < need_pairs
+    src, mask, need_pairs, slot = compact(keep, p)
     last = jnp.asarray(max(n - 1, 0), jnp.int32)
     pi = jnp.where(mask, i[src], last)
     pj = jnp.where(mask, g["order"][g["js"][src]].astype(jnp.int32), last)

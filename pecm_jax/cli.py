@@ -36,12 +36,12 @@ from .order import member_errors, observed_order, order_table, resolution_setups
 from .paper import CASES, reproduce
 from .plotting import plot_order, plot_result
 from .presets import PRESETS, describe_presets, get_preset
-from .plotting_nd import field_figure
+from .plotting_nd import field_figure, order_figure
 from .scene import build, list_scenes, load_scene
 from .scene_nd import build_nd, list_scenes_nd, load_scene_nd
 from .smooth import get_smooth, is_smooth
 from .sweep import sweep
-from .verify_nd import score
+from .verify_nd import resolution_sweep, score
 from .vtk import write_series
 
 __all__ = ["main", "make_parser", "add_preset_arg", "EXIT_INPUT", "EXIT_STOPPED",
@@ -220,14 +220,54 @@ def _cmd_paper(args):
 # ---------------------------------------------------------------------------------------------
 # order
 
+def _cmd_order_nd(args):
+    """``pecm-jax order`` on a d-dimensional scene: runs one after another (each spacing its own
+    capacity), the L1 errors, the orders between successive spacings and the least-squares
+    order, a json and a figure."""
+    sc = load_scene_nd(args.scene)
+    if args.n_c is not None:
+        sc = sc.replace(n_c=args.n_c)
+    if args.preset not in (None, "paper"):
+        raise InputError(f"pecm-jax order: preset {args.preset!r} is one-dimensional; a "
+                         f"{sc.dim}D scene runs the paper's PECM or RKPM")
+    dxs = sorted(args.dx or [4 * sc.dx, 2 * sc.dx, sc.dx], reverse=True)
+    out_dir = Path(args.out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stem = f"order_{sc.name}" + (f"_{args.tag}" if args.tag else "")
+    rows = {}
+    for m in _methods(args.methods, "pecm-jax order"):
+        rows[m] = resolution_sweep(sc, m, dxs, precision=args.precision,
+                                   progress=not args.quiet)
+        print(f"{sc.name} {m.upper()} ({sc.dim}D, {args.precision}):")
+        for r in rows[m]:
+            errs = "  ".join(f"{k}={v['L1']:.3e}" for k, v in r["errors"].items())
+            q = f"  order(rho)={r['order_rho']:.2f}" if "order_rho" in r else ""
+            print(f"  dx={r['dx']:.4g} clouds={r['n']} steps={r['steps']} run={r['run_s']:.1f}s"
+                  f" {errs}{q} [{r['status']}]")
+        fit = observed_order(dxs, [{f: {"all": v} for f, v in r["errors"].items()}
+                                   for r in rows[m]])
+        print("  least-squares order: " + "  ".join(
+            f"{f}={d['all']['order']:.2f}" for f, d in fit.items()))
+    (out_dir / f"{stem}.json").write_text(json.dumps({"scene": sc.name, "dx": dxs,
+                                                      "runs": rows}, indent=1))
+    fig = Path(args.plot) if args.plot else out_dir / f"{stem}.png"
+    order_figure({m.upper(): r for m, r in rows.items()}, fig,
+                 f"{sc.name}: L1 against ΔX ({sc.dim}D)")
+    print(f"wrote {out_dir / (stem + '.json')} and {fig}")
+    bad = [r for rs in rows.values() for r in rs if r["status"] != "ok"]
+    return 1 if bad else 0
+
+
 def _cmd_order(args):
+    if _is_nd(args.scene):
+        return _cmd_order_nd(args)
     if args.coordinator:
         # before any JAX work: every process runs this same command with its own --process-id
         init_distributed(args.coordinator, args.num_processes, args.process_id,
                          local_devices=args.local_devices)
     lead = jax.process_index() == 0       # only process 0 prints and writes
     methods = _methods(args.methods, "pecm-jax order")
-    dxs = sorted(args.dx, reverse=True)
+    dxs = sorted(args.dx or [2e-3, 1e-3, 5e-4, 2.5e-4], reverse=True)
     out_dir = Path(args.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     kw = {"precision": args.precision, "params": read_json_table(args.params, "params", "--params"),
@@ -379,8 +419,9 @@ def make_parser():
     o = sub.add_parser("order", help="observed order of accuracy from a vmapped resolution sweep")
     o.add_argument("scene", help="a shipped scene, a .toml path, or a smooth scene "
                    "(simple_wave, acoustic_pulse)")
-    o.add_argument("--dx", type=float, nargs="+", default=[2e-3, 1e-3, 5e-4, 2.5e-4],
-                   help="initial spacings [m] (default 2e-3 1e-3 5e-4 2.5e-4)")
+    o.add_argument("--dx", type=float, nargs="+", default=None,
+                   help="initial spacings [m] (default 2e-3 1e-3 5e-4 2.5e-4; a 2D or 3D "
+                   "scene: 4, 2 and 1 × its own ΔX)")
     o.add_argument("--methods", default="pecm,rkpm", help="comma-separated (default pecm,rkpm)")
     o.add_argument("--precision", choices=("f64", "f32"), default="f64")
     o.add_argument("--n-c", type=int, choices=(0, 1), default=None,

@@ -287,6 +287,8 @@ def initial_capacity(model, clouds):
     ``clouds`` (:func:`pecm_jax.cells.allocate_cells`)."""
     if isinstance(model, ModelND):
         support = get_kernel(model.opts.kernel).support
+        model = model.with_room_for_mirrors(clouds)       # a wall's mirror clouds are searched
+        clouds = model.with_mirrors(clouds)[0]
         have = model.capacity
         if isinstance(have, PairCapacity):
             cap = allocate_pair_list(clouds.x, clouds.h, clouds.active, support)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import equinox as eqx
 import jax
@@ -30,7 +31,7 @@ import jax.numpy as jnp
 from jaxtyping import Array
 
 from .cells import (MAX_CANDIDATES, MAX_TABLE, STENCIL_MAX, CellCapacity, GatherCapacity,
-                    PairCapacity, allocate_cells, allocate_gather, allocate_pair_list,
+                    PairCapacity, allocate_cells, allocate_gather, allocate_pair_list, compact,
                     find_gather, find_neighbours, find_pair_list)
 from .engine import PAIR_ADJOINTS, PAIR_LOOPS, evaluate_rates
 from .engine_nd import check_options_nd, evaluate_rates_nd
@@ -45,8 +46,9 @@ from .status import Code, Quantity
 
 __all__ = ["Model", "ModelND", "Status", "Carry", "step", "advance", "simulate", "init_carry"]
 
-OK, OVERFLOW, NONFINITE, RHO_NONPOS, E_NEG, DT_COLLAPSE = (
-    Code.OK, Code.OVERFLOW, Code.NONFINITE, Code.RHO_NONPOS, Code.E_NEG, Code.DT_COLLAPSE)
+OK, OVERFLOW, NONFINITE, RHO_NONPOS, E_NEG, DT_COLLAPSE, WALL_CROSSED = (
+    Code.OK, Code.OVERFLOW, Code.NONFINITE, Code.RHO_NONPOS, Code.E_NEG, Code.DT_COLLAPSE,
+    Code.WALL_CROSSED)
 
 
 class Model(eqx.Module):
@@ -111,6 +113,10 @@ class Model(eqx.Module):
         """This model with room for ``need`` extra pairs (and headroom)."""
         return dataclasses.replace(self, n_extra=self.capacity.grown(need).n_extra)
 
+    def faults(self, new: Clouds):
+        """The boundary faults of a proposed state (:meth:`ModelND.faults`): none in 1D."""
+        return []
+
     def stage_rates(self, at: Clouds, params: Params):
         """The neighbour pairs of ``at`` and the rates over them: (rates, overflow, the first
         cloud that overflowed, the count needed)."""
@@ -147,6 +153,8 @@ class ModelND(eqx.Module):
     unroll_stages: bool = eqx.field(static=True, default=False)
     batch_axis: str | None = eqx.field(static=True, default=None)
     scheme: Scheme | None = eqx.field(static=True, default=None)
+    walls: tuple = eqx.field(static=True, default=())
+    mirrors: int = eqx.field(static=True, default=1)
 
     def __post_init__(self):
         if not isinstance(self.opts, Options):
@@ -169,6 +177,17 @@ class ModelND(eqx.Module):
             self.box = tuple(None if b is None else (float(b[0]), float(b[1]))
                              for b in self.box)
         check_options_nd(self.opts, self.dim)
+        walls = []
+        for wall in self.walls:
+            if len(wall) != 3 or wall[0] not in range(self.dim) or wall[1] not in (0, 1):
+                raise InputError(f"ModelND.walls: each wall is (axis < {self.dim}, side 0 or 1, "
+                                 f"position), got {wall!r}")
+            if self.box is not None and self.box[wall[0]] is not None:
+                raise InputError(f"ModelND.walls: axis {wall[0]} is periodic and has a wall")
+            walls.append((int(wall[0]), int(wall[1]), float(wall[2])))
+        self.walls = tuple(walls)
+        if isinstance(self.mirrors, bool) or not isinstance(self.mirrors, int) or self.mirrors < 1:
+            raise InputError(f"ModelND.mirrors must be an integer >= 1, got {self.mirrors!r}")
         if isinstance(self.capacity, (GatherCapacity, PairCapacity)) and (
                 self.opts.kernel_h != "h_i" or any(b is not None for b in self.box or ())):
             raise InputError(f"the gather search ({type(self.capacity).__name__}) finds the "
@@ -186,7 +205,8 @@ class ModelND(eqx.Module):
                                  min(STENCIL_MAX, 2 * cap.stencil))
         else:
             cap = CellCapacity(2 * cap.per_cell, 2 * cap.per_cloud)
-        return dataclasses.replace(self, capacity=cap)
+        return dataclasses.replace(self, capacity=cap,
+                                   mirrors=2 * self.mirrors if self.walls else self.mirrors)
 
     def regrown(self, clouds: Clouds) -> "ModelND":
         """This model with room for the neighbours of ``clouds`` (the state before a refused
@@ -196,6 +216,8 @@ class ModelND(eqx.Module):
         refused stage may reach one further; a stencil cell is cheap, where doubling the lists
         for it would double every later pass); where nothing would grow, twice the capacity."""
         support = get_kernel(self.opts.kernel).support
+        grown = self.with_room_for_mirrors(clouds, 1.5)
+        clouds = grown.with_mirrors(clouds)[0]
         cap = self.capacity
         if isinstance(cap, PairCapacity):
             new = allocate_pair_list(clouds.x, clouds.h, clouds.active, support, headroom=1.5)
@@ -210,9 +232,63 @@ class ModelND(eqx.Module):
             new = allocate_cells(clouds.x, clouds.h, clouds.active, support,
                                  self.opts.kernel_h, self.box, headroom=1.5)
             new = CellCapacity(max(new.per_cell, cap.per_cell), max(new.per_cloud, cap.per_cloud))
-        if new == cap:
+        if new == cap and grown.mirrors == self.mirrors:
             return self.reallocated(0)
-        return dataclasses.replace(self, capacity=new)
+        return dataclasses.replace(grown, capacity=new)
+
+    def mirror_need(self, clouds: Clouds) -> int:
+        """The most mirror clouds any wall of this model needs for ``clouds`` (outside jit)."""
+        if not self.walls:
+            return 0
+        big = dataclasses.replace(self, mirrors=max(1, int(clouds.x.shape[0]) * 4))
+        return int(big.with_mirrors(clouds)[2])
+
+    def with_room_for_mirrors(self, clouds: Clouds, headroom: float = 1.25) -> "ModelND":
+        """This model with mirror slots for ``clouds`` (``headroom`` × the need; never fewer
+        than it has)."""
+        if not self.walls:
+            return self
+        need = self.mirror_need(clouds)
+        return dataclasses.replace(self, mirrors=max(self.mirrors,
+                                                     int(math.ceil(headroom * max(need, 1)))))
+
+    def with_mirrors(self, at: Clouds):
+        """``at`` and, after it, the mirror images of the clouds within a reach (support ·
+        the largest h) of each wall, taken wall after wall (so a corner's clouds get the image
+        through both walls): a mirror is its cloud reflected through the wall's plane, its
+        normal velocity reversed, every other field the same, a ghost (it sees and is seen,
+        and is never advanced). Each wall has ``mirrors`` slots (static); the unused ones are
+        inactive. Returns (clouds, overflow, the most slots a wall needed)."""
+        if not self.walls:
+            return at, jnp.asarray(False), jnp.asarray(0, jnp.int32)
+        support = get_kernel(self.opts.kernel).support
+        big = jnp.asarray(jnp.finfo(at.x.dtype).max, at.x.dtype)
+        reach = jnp.max(jnp.where(at.active, support * at.h, -big))
+        m = self.mirrors
+        ext, over, need = at, jnp.asarray(False), jnp.asarray(0, jnp.int32)
+        for axis, side, pos in self.walls:
+            dist = (ext.x[:, axis] - pos) if side == 0 else (pos - ext.x[:, axis])
+            src, used, n_sel, _ = compact(ext.active & (dist < reach), m)
+            img = jax.tree_util.tree_map(lambda a: a[src], ext)
+            normal = (jnp.arange(self.dim) == axis)[None, :]
+            img = eqx.tree_at(lambda c: (c.x, c.v, c.ghost, c.active), img,
+                              (jnp.where(normal, 2.0 * pos - img.x, img.x),
+                               jnp.where(normal, -img.v, img.v),
+                               jnp.ones((m,), bool), used))
+            ext = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), ext, img)
+            over = over | (n_sel > m)
+            need = jnp.maximum(need, n_sel.astype(jnp.int32))
+        return ext, over, need
+
+    def faults(self, new: Clouds):
+        """The boundary faults of a proposed state, as :func:`_diagnose` takes them: a real
+        cloud on the far side of a wall (status ``WALL_CROSSED``, the cloud and its x)."""
+        out = []
+        real = new.active & ~new.ghost
+        for axis, side, pos in self.walls:
+            dist = (new.x[:, axis] - pos) if side == 0 else (pos - new.x[:, axis])
+            out.append((WALL_CROSSED, Quantity.X, real & (dist < 0.0), new.x[:, axis]))
+        return out
 
     def fits(self) -> bool:
         """The table (and the gather search's candidate list) within the memory bounds
@@ -232,6 +308,14 @@ class ModelND(eqx.Module):
             raise InputError(f"the model is {self.dim}-dimensional and the clouds' positions "
                              f"have shape {tuple(at.x.shape)}")
         support = get_kernel(self.opts.kernel).support
+        if self.walls:
+            n = at.x.shape[0]
+            ext, over_m, need_m = self.with_mirrors(at)
+            r, over, first, need = dataclasses.replace(self, walls=()).stage_rates(ext, params)
+            r = jax.tree_util.tree_map(lambda a: a[:n] if a.ndim >= 1 else a, r)
+            r = self._refused_if(over_m, r)
+            return (r, over | over_m, jnp.where(over_m, -1, first).astype(jnp.int32),
+                    jnp.where(over_m, need_m, need).astype(jnp.int32))
         if isinstance(self.capacity, PairCapacity):
             pl = find_pair_list(at.x, at.h, at.active, self.capacity, support)
             r = evaluate_rates_nd(at, pl, self.mats, params, self.opts, self.scheme, self.box)
@@ -370,7 +454,7 @@ def _first_bad(bad, values):
 
 
 def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_over, need,
-              check: bool, batch_axis: str | None = None):
+              check: bool, batch_axis: str | None = None, faults=()):
     """Status code, cloud, quantity and value of the first problem with the proposed step (for
     a neighbour overflow the value is the number of extra pairs needed)."""
     dtype = new.x.dtype
@@ -393,6 +477,7 @@ def _diagnose(new: Clouds, mats: MaterialTable, dt_cfl, dt0, overflow, first_ove
         cands.append((RHO_NONPOS, Quantity.RHO, real & (new.rho <= 0.0), new.rho))
         outside = mats.inadmissible(new.rho, new.e, new.material)   # outside its EOS domain
         cands.append((E_NEG, Quantity.E, real & outside, new.e))
+    cands.extend(faults)        # the model's boundary faults (a wall crossed), tested always
 
     def locate(found):
         code, cloud, qty, val = found
@@ -453,7 +538,7 @@ def step(carry: Carry, model: Model, params: Params) -> Carry:
 
     dt0 = jnp.where(carry.step == 0, dt_cfl, carry.dt0)
     code, cloud, qty, val = _diagnose(new, model.mats, dt_cfl, dt0, overflow, first_over,
-                                      need, model.check, model.batch_axis)
+                                      need, model.check, model.batch_axis, model.faults(new))
     ok = code == OK
     adv = ~done & ok
     clouds = jax.tree_util.tree_map(lambda a, b: jnp.where(adv, a, b), new, cl)

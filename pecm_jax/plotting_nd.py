@@ -112,3 +112,31 @@ def animate(scene, snapshots, path, field="rho", fps=10):
     anim.save(path, writer=animation.PillowWriter(fps=fps))
     plt.close(fig)
     return path
+
+
+def order_figure(rows_by_method: dict, path, title: str = ""):
+    """Log–log figure of the volume-weighted L1 errors against ΔX of a d-dimensional
+    resolution sweep (:func:`pecm_jax.verify_nd.resolution_sweep`), one panel per scored field,
+    one line per method labelled with its least-squares order; dashed: slopes 1 and 2."""
+    first = next(iter(rows_by_method.values()))
+    fields = [f for f in first[0]["errors"] if all(f in r["errors"] for r in first)]
+    fig, axes = plt.subplots(1, len(fields), figsize=(3.4 * len(fields), 3.4),
+                             constrained_layout=True, squeeze=False)
+    for ax, fld in zip(axes[0], fields):
+        for (lab, rows), mk in zip(rows_by_method.items(), "osd^v"):
+            dx = np.asarray([r["dx"] for r in rows])
+            e = np.asarray([r["errors"][fld]["L1"] for r in rows])
+            ok = np.isfinite(e) & (e > 0)
+            q = np.polyfit(np.log(dx[ok]), np.log(e[ok]), 1)[0] if ok.sum() >= 2 else np.nan
+            ax.loglog(dx, e, mk + "-", label=f"{lab}: q = {q:.2f}")
+        d0, e0 = dx[0], e[0]
+        for slope in (1, 2):
+            ax.loglog(dx, e0 * (dx / d0) ** slope, "k--", lw=0.6, alpha=0.5)
+        ax.set_xlabel("ΔX")
+        ax.set_title(f"L1({fld})")
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

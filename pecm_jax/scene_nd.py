@@ -14,8 +14,11 @@ h0 = (h0/ΔX) ΔX; a domain box; and a boundary kind per side of the box:
 - ``far_field``: layers of ghost clouds beyond the side, in the state of the region they fall in
   (or of the region at the nearest point of the box), which keep that state and move with it —
   the far field of a tube, as the 1D scenes' ghosts;
-- ``wall`` (a reflecting or rigid wall) is not built yet: a scene that names it is refused with
-  an error that says so.
+- ``wall``: a reflecting, rigid wall at the side's plane (free slip): the clouds within a
+  kernel reach of it see their mirror images (:meth:`pecm_jax.integrate.ModelND.with_mirrors`:
+  reflected positions, reversed normal velocities, rebuilt at every stage), so nothing crosses
+  it and an impactor striking it sees its own mirror image; a cloud found beyond it refuses
+  the step (status ``WALL_CROSSED``).
 
 A TOML scene file of this kind has ``dim = 2`` or ``3`` at its top (see ``scenes/noh2d.toml``);
 :func:`pecm_jax.scene.load_scene` hands such a file here.
@@ -130,10 +133,6 @@ class SceneND:
             if ("periodic" in pair) and pair != ("periodic", "periodic"):
                 raise SceneNDError(f"{w}: boundary.{axis}: a periodic axis is periodic on both "
                                    f"sides, got {pair!r}")
-            if "wall" in pair:
-                raise SceneNDError(f"{w}: boundary.{axis} = 'wall': reflecting and rigid walls "
-                                   "are not built yet in d >= 2; use 'free', 'periodic' or "
-                                   "'far_field'")
         if self.rotation and self.dim != 2:
             raise SceneNDError(f"{w}: rotation is a 2D scene's angle, got it in {self.dim}D")
         try:
@@ -287,9 +286,11 @@ def build_nd(scene: SceneND, method: str = "pecm", *, dx: float | None = None, d
                     district=jnp.asarray(owner, jnp.int32), ghost=jnp.asarray(ghost),
                     active=jnp.ones(n, bool))
     free = all(b is None for b in scene.box) and opts.kernel_h == "h_i"
+    walls = tuple((a, k, float(scene.domain[k][a])) for a, pair in enumerate(scene.boundaries)
+                  for k in (0, 1) if pair[k] == "wall")
     model = ModelND(mats=mtab, t_end=jnp.asarray(scene.t_end, dtype), opts=opts,
                     capacity=PairCapacity(1, 1, 1) if free else CellCapacity(1, 1),
-                    n_clouds=n, dim=scene.dim, box=scene.box, check=check)
+                    n_clouds=n, dim=scene.dim, box=scene.box, check=check, walls=walls)
     params = Params.make(dtype, **dict(scene.params))
     return SetupND(scene=scene, clouds=clouds, model=model, params=params,
                    materials=tuple(mats), region=owner, n_real=int((~ghost).sum()),

@@ -29,6 +29,7 @@ class Code(enum.IntEnum):
     RHO_NONPOS = 3
     E_NEG = 4
     DT_COLLAPSE = 5
+    WALL_CROSSED = 6
 
     @property
     def text(self) -> str:
@@ -39,7 +40,8 @@ class Code(enum.IntEnum):
 _TEXT = {Code.STEP_LIMIT: "step limit", Code.OK: "ok", Code.OVERFLOW: "neighbour overflow",
          Code.NONFINITE: "non-finite value", Code.RHO_NONPOS: "density <= 0",
          Code.E_NEG: "state outside its EOS domain (e.g. e < 0 in an ideal gas)",
-         Code.DT_COLLAPSE: "time step collapsed below 1e-6 of the first"}
+         Code.DT_COLLAPSE: "time step collapsed below 1e-6 of the first",
+         Code.WALL_CROSSED: "a cloud crossed a wall"}
 
 
 class Quantity(enum.IntEnum):

@@ -14,13 +14,20 @@ own figures:
   radius of the density peak of the binned profile);
 - ``gresho`` (:mod:`pecm_jax.exact.gresho`): L1 of v_φ, ρ, p over the box;
 - ``riemann``: the 1D solution along the scene's (rotated) normal
-  (:func:`pecm_jax.metrics.planar_errors`), over ``s_range`` and |tangential| < ``tangential``.
+  (:func:`pecm_jax.metrics.planar_errors`), over ``s_range`` and |tangential| < ``tangential``,
+  each side with its velocity along the normal (a plate impact's flyer and target).
+
+:func:`run_scored` runs a scene at one spacing and scores it (one row of the verification
+tables); :func:`resolution_sweep` runs it at several and adds the observed orders.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import time
 
+import jax.numpy as jnp
 import numpy as np
 
 from .exact import solve
@@ -28,9 +35,12 @@ from .exact.gresho import gresho
 from .exact.noh import noh
 from .exact.sedov import sedov
 from .exceptions import InputError
+from .driver import run
 from .metrics import planar_errors, radial_errors
+from .scene_nd import build_nd
+from .scheme import eos
 
-__all__ = ["score", "radial_profile"]
+__all__ = ["score", "radial_profile", "run_scored", "resolution_sweep", "successive_order"]
 
 
 def radial_profile(r, q, vol, edges):
@@ -114,13 +124,17 @@ def score(scene, x, v, rho, p, e, m, t: float) -> dict:
             "p": {"L1": float(np.sum(w * np.abs(p - g["p"])))}}
     elif kind == "riemann":
         # the 1D problem along the normal: the first two material regions (the left one on
-        # the normal's minus side), each with its velocity along the normal (a plate impact)
-        left, right = [r for r in scene.regions if not r.region.vacuum][:2]
+        # the normal's minus side), each with its velocity along the normal (a plate impact);
+        # with ``mirror``, the first region against its mirror image (an impact on a wall)
+        solids = [r for r in scene.regions if not r.region.vacuum]
+        left, right = (solids[0], solids[0]) if args.get("mirror") else solids[:2]
         th = math.radians(scene.rotation)
         n0 = np.asarray(args.get("normal", (1.0, 0.0)), np.float64)
         rot = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
         n = rot @ n0
         u_l, u_r = (float(np.dot(np.asarray(r.v, np.float64), n0)) for r in (left, right))
+        if args.get("mirror"):
+            u_l = -u_r
         sol = solve(left.material, left.rho, u_l, left.p, right.material, right.rho, u_r,
                     right.p)
         tvec = np.array([-n[1], n[0]])
@@ -139,3 +153,57 @@ def score(scene, x, v, rho, p, e, m, t: float) -> dict:
 
 def _plain(err):
     return {f: {k: float(val) for k, val in d.items()} for f, d in err.items()}
+
+
+def run_scored(scene, method: str, dx: float, *, precision: str = "f64",
+               progress: bool = True, save=None):
+    """Run ``scene`` (a :class:`~pecm_jax.scene_nd.SceneND`) with ``method`` at spacing ``dx``
+    and score its real clouds (:func:`score`). ``save(result)``, if given, is called with
+    the run's result before it is scored (so that a failure in scoring keeps the run).
+    Returns (row, result, fields): the row holds the run's counts, times (run and compile, and
+    the whole process of build + run), capacity, status, and the score."""
+    su = build_nd(scene, method, dx=dx,
+                  dtype=jnp.float64 if precision == "f64" else jnp.float32)
+    t0 = time.perf_counter()
+    res = run(su, on_error="return", progress=progress)
+    wall = time.perf_counter() - t0
+    if save is not None:
+        save(res)
+    c = res.clouds
+    p, _ = eos(c, su.model.mats)
+    real = np.asarray(c.active & ~c.ghost)
+    f = {k: np.asarray(getattr(c, k))[real] for k in ("x", "v", "rho", "e", "m")}
+    f["p"] = np.asarray(p)[real]
+    s = score(scene, f["x"], f["v"], f["rho"], f["p"], f["e"], f["m"], res.t)
+    row = dict(scene=scene.name, method=method, rotation=scene.rotation, dx=dx,
+               n=su.n_real, n_ghost=su.n_ghost, steps=res.steps, t=res.t,
+               status=res.status["name"], run_s=res.wall_time, compile_s=res.compile_time,
+               process_s=wall, reallocations=res.reallocations,
+               capacity=dataclasses.asdict(res.setup.model.capacity), precision=precision,
+               n_c=scene.n_c,
+               **{k: v for k, v in s.items() if k not in ("errors", "kind", "t", "n")},
+               errors=s["errors"])
+    return row, res, f
+
+
+def successive_order(coarse: dict, fine: dict, field: str = "rho") -> float:
+    """The order of L1(``field``) between two rows of :func:`run_scored`:
+    log(L1_coarse / L1_fine) / log(ΔX_coarse / ΔX_fine)."""
+    return (math.log(coarse["errors"][field]["L1"] / fine["errors"][field]["L1"])
+            / math.log(coarse["dx"] / fine["dx"]))
+
+
+def resolution_sweep(scene, method: str, dxs, *, precision: str = "f64",
+                     progress: bool = True, on_row=None):
+    """:func:`run_scored` at each spacing of ``dxs`` (coarse to fine); each row after the first
+    gets ``order_rho``, the observed order against the row before it. ``on_row(row, result,
+    fields)`` is called after each run. Returns the rows."""
+    rows = []
+    for dx in sorted(dxs, reverse=True):
+        row, res, f = run_scored(scene, method, dx, precision=precision, progress=progress)
+        if rows:
+            row["order_rho"] = successive_order(rows[-1], row)
+        rows.append(row)
+        if on_row is not None:
+            on_row(row, res, f)
+    return rows

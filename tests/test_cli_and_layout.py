@@ -50,6 +50,24 @@ def test_cli_runs_a_2d_scene_with_its_score_figure_and_vtk(tmp_path, capsys):
     assert any(vtk.iterdir())
 
 
+@pytest.mark.slow
+def test_cli_order_sweeps_a_2d_scene(tmp_path, capsys):
+    """`pecm-jax order sod2d` over two spacings: both runs ok, L1(ρ) and L1(v_n) fall with ΔX,
+    the successive order is the one of the two errors, and the json and figure are written."""
+    assert main(["order", "sod2d", "--dx", "0.1", "0.05", "--methods", "pecm",
+                 "--out-dir", str(tmp_path), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "least-squares order:" in out
+    data = json.loads((tmp_path / "order_sod2d.json").read_text())
+    coarse, fine = data["runs"]["pecm"]
+    assert coarse["dx"] == 0.1 and fine["dx"] == 0.05
+    for f in ("rho", "v_n"):
+        assert fine["errors"][f]["L1"] < 0.8 * coarse["errors"][f]["L1"], f
+    q = np.log(coarse["errors"]["rho"]["L1"] / fine["errors"]["rho"]["L1"]) / np.log(2.0)
+    assert fine["order_rho"] == pytest.approx(q, rel=1e-12)
+    assert (tmp_path / "order_sod2d.png").stat().st_size > 10_000
+
+
 # The faint precursor at the far-field edge clouds at t_end, 2 mm: bounds on |ρ/ρ_K − 1| and
 # |v − v_K| (m/s) per scene, 1.5x the largest of its two districts measured on 2026-12-18
 # (Model 1 4.7e-6 and 0.033 m/s, Model 3 1.4e-7 and 6.2e-4 m/s, Model 4 2.1e-6 and 0.012 m/s)

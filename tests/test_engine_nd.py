@@ -33,6 +33,7 @@ from pecm_jax.scene_nd import (SceneNDError, build_nd, list_scenes_nd, load_scen
                                scene_nd_from_dict)
 from pecm_jax.scheme import Options, Params
 from pecm_jax.state import Clouds, MaterialTable
+from pecm_jax.status import Code
 from pecm_jax.scheme import eos
 from pecm_jax.exact import solve
 from pecm_jax.verify_nd import score
@@ -235,8 +236,6 @@ def test_bad_scenes_are_refused_with_the_reason():
         build_nd(_scene(region=SCENE["region"] + [over]))
     with pytest.raises(SceneNDError, match="unknown boundary kind"):
         _scene(domain={**SCENE["domain"], "boundary": "sticky"})
-    with pytest.raises(SceneNDError, match="not built yet"):
-        _scene(domain={**SCENE["domain"], "boundary": "wall"})
     with pytest.raises(SceneNDError, match="whole number of lattice rows"):
         build_nd(_scene(domain={"lo": [0.0, 0.0], "hi": [1.05, 1.0], "boundary": "periodic"},
                         region=[dict(SCENE["region"][0], shape={"kind": "rectangle",
@@ -295,7 +294,7 @@ def test_gradient_through_a_2d_run_matches_central_differences():
 
 
 COARSE = {"noh2d": 0.2, "noh3d": 0.4, "sedov2d": 0.104, "sedov3d": 0.2, "gresho": 0.0625,
-          "plate_impact2d": 4e-4,
+          "plate_impact2d": 4e-4, "plate_wall2d": 4e-4,
           "sod2d": 0.1, "riemann2d": 0.1, "kh2d": 0.0625}
 
 
@@ -338,8 +337,8 @@ def test_plate_impact_centre_line_follows_the_1d_impact():
     """The shipped copper-on-steel plate impact (Mie–Grüneisen, 1 km/s) at a coarse ΔX = 0.2 mm
     to 0.5 µs: on the centre line (|y| < 1 mm), where the release from the flyer's edges has
     not arrived, the clouds between the two shocks carry the 1D impact's contact pressure and
-    particle velocity (within 5 %), and the volume-weighted L1 of ρ is under 5 % of the
-    steel's density; the y-momentum stays zero (the scene's symmetry)."""
+    particle velocity (within 5 %), and the volume-weighted mean |ρ − ρ_exact| is under 2.5 %
+    of the steel's density; the y-momentum stays zero (the scene's symmetry)."""
     sc = load_scene_nd("plate_impact2d")
     su = build_nd(sc, "pecm", dx=2e-4)
     res = run(su, progress=False)
@@ -361,7 +360,8 @@ def test_plate_impact_centre_line_follows_the_1d_impact():
     assert core.sum() > 10
     np.testing.assert_allclose(np.median(f["p"][core]), float(sol.p_star), rtol=0.05)
     np.testing.assert_allclose(np.median(f["v"][core, 0]), float(sol.u_star), rtol=0.05)
-    assert s["errors"]["rho"]["L1"] < 0.05 * right.rho
+    # the volume-weighted mean |ρ − ρ_exact| (L1 itself is Σ V|…|, in kg/m³ · m² here)
+    assert s["errors"]["rho"]["L1_mean"] < 0.025 * right.rho
     # the scene is symmetric about y = 0: no y-momentum, to round-off; the paper's scheme is
     # not conservative (its corrected gradients are not antisymmetric): the x-momentum moves
     # by 0.13 % here, bounded at 0.5 %
@@ -369,3 +369,88 @@ def test_plate_impact_centre_line_follows_the_1d_impact():
     mom1 = np.sum(f["m"][:, None] * f["v"], axis=0)
     assert abs(mom1[1]) < 1e-12 * mom0[0]
     assert abs(mom1[0] / mom0[0] - 1.0) < 5e-3
+
+
+def test_a_2d_run_animates_its_snapshots(tmp_path):
+    """A coarse Noh run saved every 4 steps animates (matplotlib.animation, GIF): one frame per
+    snapshot, and the frames differ (the inflow moves the clouds)."""
+    from PIL import Image
+
+    from pecm_jax.plotting_nd import animate
+    sc = load_scene_nd("noh2d").replace(t_end=0.1)
+    res = run(build_nd(sc, "pecm", dx=0.2), snapshot_every=4, progress=False)
+    snaps = res.snapshots
+    assert snaps["x"].shape[0] == len(snaps["t"]) >= 3
+    path = animate(sc, snaps, tmp_path / "noh.gif", fps=5)
+    with Image.open(path) as im:
+        assert im.n_frames == len(snaps["t"])
+        im.seek(0)
+        first = np.asarray(im.convert("RGB"))
+        im.seek(im.n_frames - 1)
+        last = np.asarray(im.convert("RGB"))
+    assert np.mean(first != last) > 0.001
+
+
+def _walled_box(method="pecm", n=12, boundary="wall"):
+    """A uniform gas at rest filling the unit square, with ``boundary`` on every side."""
+    sc = _scene(lattice={"kind": "square", "dx": 1.0 / n},
+                domain={"lo": [0.0, 0.0], "hi": [1.0, 1.0], "boundary": boundary})
+    return build_nd(sc, method)
+
+
+@pytest.mark.parametrize("method", ["pecm", pytest.param("rkpm", marks=pytest.mark.slow)])
+def test_walls_make_a_uniform_gas_at_rest_stay_at_rest(method):
+    """A uniform gas at rest in a box walled on all four sides: with the mirror clouds (and the
+    corners' images through both walls) every real cloud's kernel sums are complete, so every
+    rate vanishes to round-off — where in free space the clouds along the sides are pushed
+    out by their missing neighbours (the check can fail)."""
+    su = _walled_box(method)
+    m = initial_capacity(su.model, su.clouds)
+    r = jax.jit(lambda c: m.stage_rates(c, su.params))(su.clouds)[0]
+    for k in ("rho", "v", "e"):
+        assert float(jnp.max(jnp.abs(getattr(r, k)))) < 1e-11, k
+    free = _walled_box(method, boundary="free")
+    mf = initial_capacity(free.model, free.clouds)
+    rf = jax.jit(lambda c: mf.stage_rates(c, free.params))(free.clouds)[0]
+    assert float(jnp.max(jnp.abs(rf.v))) > 1e-2
+    # 12 × 12 clouds, each wall mirrors the clouds within a reach, then the corners
+    assert m.mirrors >= 12 * 3
+
+
+def test_a_cloud_beyond_a_wall_is_a_named_status():
+    """A cloud placed beyond the wall at x = 0: the step is refused as WALL_CROSSED, naming the
+    cloud and its x, not run on into NaN."""
+    su = _walled_box()
+    x = su.clouds.x.at[5, 0].set(-0.01)
+    su = dataclasses.replace(su, clouds=eqx.tree_at(lambda c: c.x, su.clouds, x))
+    res = run(su, max_steps=3, on_error="return", progress=False)
+    assert res.status["code"] == Code.WALL_CROSSED and res.status["cloud"] == 5
+    assert res.status["quantity"] == "x" and "wall" in res.status["name"]
+
+
+@pytest.mark.slow
+def test_an_impact_on_a_rigid_wall_is_the_symmetric_impact():
+    """The copper flyer at 500 m/s onto the rigid wall (plate_wall2d, ΔX = 0.2 mm, 0.5 µs): on
+    the centre line the shocked copper comes to rest against the wall at the pressure of the
+    symmetric copper impact at ±500 m/s (within 5 %), no cloud crosses the wall, and the y
+    momentum stays zero."""
+    sc = load_scene_nd("plate_wall2d")
+    su = build_nd(sc, "pecm", dx=2e-4)
+    res = run(su, progress=False)
+    assert res.status["code"] == 0
+    c = res.clouds
+    real = np.asarray(c.active & ~c.ghost)
+    x, v = np.asarray(c.x)[real], np.asarray(c.v)[real]
+    p = np.asarray(eos(c, su.model.mats)[0])[real]
+    cu = sc.regions[0]
+    sol = solve(cu.material, cu.rho, 500.0, cu.p, cu.material, cu.rho, -500.0, cu.p)
+    assert abs(float(sol.u_star)) < 1e-6 * 500.0
+    core = (np.abs(x[:, 1]) < 1e-3) & (x[:, 0] > 0.3e-3) & (x[:, 0] < 1.0e-3)
+    assert core.sum() > 5
+    np.testing.assert_allclose(np.median(p[core]), float(sol.p_star), rtol=0.05)
+    assert np.max(np.abs(v[core, 0])) < 0.1 * 500.0
+    assert np.min(x[:, 0]) > 0.0
+    m = np.asarray(c.m)[real]
+    assert abs(np.sum(m * v[:, 1])) < 1e-9 * np.sum(m) * 500.0
+    s = score(sc, x, v, np.asarray(c.rho)[real], p, np.asarray(c.e)[real], m, res.t)
+    assert s["errors"]["rho"]["L1_mean"] < 0.025 * cu.rho
