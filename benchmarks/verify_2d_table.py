@@ -2,9 +2,11 @@
 
     python benchmarks/verify_2d_table.py docs/data/verify_2d.json
 
-One table per scene: method, rotation, ΔX, clouds, steps, run and compile seconds, L1 of ρ, of
-the radial/normal/azimuthal velocity and of p, the observed order of L1(ρ) against the next
-coarser spacing of the same method and rotation, and the problem's own figures.
+One table per scene: method, rotation, ΔX, clouds, steps, run and compile seconds, L1 of ρ
+(Σ V |ρ − ρ_exact|) and its volume-weighted mean, L1 of the radial/normal/azimuthal velocity
+and of p, the observed order of L1(ρ) against the next coarser spacing of the same method and
+rotation, the problem's own figures, and the relative change of the total energy over the run
+(rows measured since it was recorded).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ def main(path):
         extra = [k for k in ("plateau", "shock_radius", "peak_density") if k in rows[0]]
         print(f"\n**{scene}**\n")
         head = ["method", "rot.", "ΔX", "clouds", "steps", "run s", "compile s", "L1 ρ",
-                f"L1 {vkey}", "L1 p", "order ρ"] + extra + ["status"]
+                "mean abs(Δρ)", f"L1 {vkey}", "L1 p", "order ρ"] + extra + ["ΔE/E", "status"]
         print("| " + " | ".join(head) + " |")
         print("|" + "---|" * len(head))
         prev = {}
@@ -39,9 +41,12 @@ def main(path):
             prev[k] = r
             cells = [r["method"], f"{r['rotation']:g}°", f"{r['dx']:g}", str(r["n"]),
                      str(r["steps"]), f"{r['run_s']:.1f}", f"{r['compile_s']:.1f}",
-                     f"{r['errors']['rho']['L1']:.3e}", f"{r['errors'][vkey]['L1']:.3e}",
+                     f"{r['errors']['rho']['L1']:.3e}",
+                     f"{r['errors']['rho']['L1_mean']:.3e}" if "L1_mean" in r["errors"]["rho"]
+                     else "", f"{r['errors'][vkey]['L1']:.3e}",
                      f"{r['errors']['p']['L1']:.3e}", order]
-            cells += [f"{r[e]:.4g}" for e in extra] + [r["status"]]
+            de = f"{100 * r['energy_change']:+.2f} %" if "energy_change" in r else ""
+            cells += [f"{r[e]:.4g}" for e in extra] + [de, r["status"]]
             print("| " + " | ".join(cells) + " |")
 
 

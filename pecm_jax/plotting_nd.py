@@ -6,13 +6,12 @@ Not imported by ``import pecm_jax`` (it loads matplotlib).
 
 from __future__ import annotations
 
-import math
 
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import animation
 
-from .exact import solve
+from .verify_nd import tube
 from .exact.noh import noh
 from .exact.sedov import sedov
 
@@ -53,20 +52,14 @@ def field_figure(scene, x, rho, p, t, path, title=""):
     if scene.exact is not None and scene.exact[0] == "riemann":
         # a tube: ρ against the normal coordinate s, over the scored band of the tube
         args = dict(scene.exact[1])
-        th = math.radians(scene.rotation)
-        n0 = np.asarray(args.get("normal", (1.0, 0.0)), np.float64)
-        n = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]]) @ n0
-        tang = np.abs((x - c) @ np.array([-n[1], n[0]]))
+        sol, n, c0, tang = tube(scene, x)
         band = tang < args.get("tangential", 0.2)
-        r = (x - c) @ n
+        r = (x - c0) @ n
         ax.plot(r[band], rho[band], ".", ms=1.5, color="C0", label="clouds (|tangential| < "
                 f"{args.get('tangential', 0.2):g})")
-        left, right = scene.regions[0], scene.regions[1]
-        sol = solve(left.material, left.rho, 0.0, left.p, right.material, right.rho, 0.0,
-                    right.p)
         rr = np.linspace(float(r.min()), float(r.max()), 800)
         ax.plot(rr, np.asarray(sol.sample(rr, t)["rho"]), "k-", lw=1.2, label="exact")
-        ax.set_xlabel("s = (x − centre) · n")
+        ax.set_xlabel("s = (x − origin) · n")
     else:
         r = np.linalg.norm(x - c, axis=1)
         ax.plot(r, rho, ".", ms=1.5, color="C0", label="clouds")

@@ -40,7 +40,8 @@ from .metrics import planar_errors, radial_errors
 from .scene_nd import build_nd
 from .scheme import eos
 
-__all__ = ["score", "radial_profile", "run_scored", "resolution_sweep", "successive_order"]
+__all__ = ["score", "radial_profile", "run_scored", "resolution_sweep", "successive_order",
+           "total_energy"]
 
 
 def radial_profile(r, q, vol, edges):
@@ -123,25 +124,7 @@ def score(scene, x, v, rho, p, e, m, t: float) -> dict:
             "rho": {"L1": float(np.sum(w * np.abs(rho - g["rho"])))},
             "p": {"L1": float(np.sum(w * np.abs(p - g["p"])))}}
     elif kind == "riemann":
-        # the 1D problem along the normal: the first two material regions (the left one on
-        # the normal's minus side), each with its velocity along the normal (a plate impact);
-        # with ``mirror``, the first region against its mirror image (an impact on a wall)
-        solids = [r for r in scene.regions if not r.region.vacuum]
-        left, right = (solids[0], solids[0]) if args.get("mirror") else solids[:2]
-        th = math.radians(scene.rotation)
-        n0 = np.asarray(args.get("normal", (1.0, 0.0)), np.float64)
-        rot = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
-        n = rot @ n0
-        u_l, u_r = (float(np.dot(np.asarray(r.v, np.float64), n0)) for r in (left, right))
-        if args.get("mirror"):
-            u_l = -u_r
-        sol = solve(left.material, left.rho, u_l, left.p, right.material, right.rho, u_r,
-                    right.p)
-        tvec = np.array([-n[1], n[0]])
-        c = np.asarray(args["origin"], np.float64) if "origin" in args else scene.centre
-        if "origin" in args:                  # turned with the scene about its centre
-            c = scene.centre + rot @ (c - scene.centre)
-        tang = np.abs((x - c) @ tvec)
+        sol, n, c, tang = tube(scene, x)
         valid = tang < args.get("tangential", 0.2)
         s_range = tuple(args.get("s_range", (-0.4, 0.4)))
         out["errors"] = _plain(planar_errors(x, vol, rho, v, p, e, sol, t, normal=tuple(n),
@@ -149,6 +132,30 @@ def score(scene, x, v, rho, p, e, m, t: float) -> dict:
     else:
         raise InputError(f"unknown exact kind {kind!r}")
     return out
+
+
+def tube(scene, x):
+    """The 1D problem of a ``riemann`` scene along its normal: the first two material regions
+    (the left one on the normal's minus side), each with its velocity along the normal (a plate
+    impact); with ``mirror``, the first region against its mirror image (an impact on a wall).
+    Returns (the :class:`~pecm_jax.exact.RiemannSolution`, the unit normal and the origin as
+    turned with the scene's ``rotation``, and |the tangential coordinate| of the points ``x``)."""
+    args = dict(scene.exact[1])
+    solids = [r for r in scene.regions if not r.region.vacuum]
+    left, right = (solids[0], solids[0]) if args.get("mirror") else solids[:2]
+    th = math.radians(scene.rotation)
+    n0 = np.asarray(args.get("normal", (1.0, 0.0)), np.float64)
+    rot = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    n = rot @ n0
+    u_l, u_r = (float(np.dot(np.asarray(r.v, np.float64), n0)) for r in (left, right))
+    if args.get("mirror"):
+        u_l = -u_r
+    sol = solve(left.material, left.rho, u_l, left.p, right.material, right.rho, u_r, right.p)
+    c = scene.centre
+    if "origin" in args:                      # turned with the scene about its centre
+        c = scene.centre + rot @ (np.asarray(args["origin"], np.float64) - scene.centre)
+    tang = np.abs((np.asarray(x, np.float64) - c) @ np.array([-n[1], n[0]]))
+    return sol, n, c, tang
 
 
 def _plain(err):
@@ -161,9 +168,12 @@ def run_scored(scene, method: str, dx: float, *, precision: str = "f64",
     and score its real clouds (:func:`score`). ``save(result)``, if given, is called with
     the run's result before it is scored (so that a failure in scoring keeps the run).
     Returns (row, result, fields): the row holds the run's counts, times (run and compile, and
-    the whole process of build + run), capacity, status, and the score."""
+    the whole process of build + run), capacity, status, the relative change of the total
+    energy Σ m (e + |v|²/2) of the real clouds over the run (``energy_change``: the paper's
+    scheme does not conserve it), and the score."""
     su = build_nd(scene, method, dx=dx,
                   dtype=jnp.float64 if precision == "f64" else jnp.float32)
+    energy0 = total_energy(su.clouds)
     t0 = time.perf_counter()
     res = run(su, on_error="return", progress=progress)
     wall = time.perf_counter() - t0
@@ -180,10 +190,17 @@ def run_scored(scene, method: str, dx: float, *, precision: str = "f64",
                status=res.status["name"], run_s=res.wall_time, compile_s=res.compile_time,
                process_s=wall, reallocations=res.reallocations,
                capacity=dataclasses.asdict(res.setup.model.capacity), precision=precision,
-               n_c=scene.n_c,
+               n_c=scene.n_c, energy_change=total_energy(c) / energy0 - 1.0,
                **{k: v for k, v in s.items() if k not in ("errors", "kind", "t", "n")},
                errors=s["errors"])
     return row, res, f
+
+
+def total_energy(clouds) -> float:
+    """Σ m (e + |v|²/2) over the real clouds (the ghosts and padding left out)."""
+    real = np.asarray(clouds.active & ~clouds.ghost)
+    m, e, v = (np.asarray(a, np.float64)[real] for a in (clouds.m, clouds.e, clouds.v))
+    return float(np.sum(m * (e + 0.5 * np.sum(v.reshape(len(m), -1) ** 2, axis=1))))
 
 
 def successive_order(coarse: dict, fine: dict, field: str = "rho") -> float:
