@@ -140,6 +140,7 @@ def test_mass_momentum_and_energy_are_conserved_to_round_off(scene):
     assert abs(kin1 - kin0) > 0.05 * e0
 
 
+@pytest.mark.slow
 def test_the_paper_scheme_does_not_conserve_noh_energy():
     """The contrast that makes the conservation test meaningful: eqs. (24)–(25) lose energy
     (12.8 % measured on 2026-12-18; the bound is that over 1.5)."""

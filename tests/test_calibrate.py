@@ -96,6 +96,7 @@ def test_loss_is_the_smoothed_normalised_l1_error(small):
     assert 0.0 < float(loss) < 0.2
 
 
+@pytest.mark.slow
 def test_calibrate_cli_lowers_the_loss_and_writes_a_params_file(tmp_path, capsys, monkeypatch):
     out = tmp_path / "params.json"
     terminal = fake_terminal(monkeypatch)

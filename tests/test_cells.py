@@ -138,6 +138,7 @@ def test_a_small_table_overflows_with_the_counts_needed_and_the_grown_one_is_exa
     assert not bool(t.overflow) and _pairs(t, "sees") == _reference(x, h, act, "h_i", None)
 
 
+@pytest.mark.slow
 def test_inside_jit_the_capacity_is_static_and_the_table_follows_moving_clouds():
     """One compiled program serves states that move (free space: the clouds expand 5x, so the
     capacity of the densest state holds them all)."""
@@ -208,8 +209,8 @@ def _assert_gather_exact(x, h, act, capacity=None):
     return t, ref
 
 
-@pytest.mark.parametrize("d", [pytest.param(1, marks=pytest.mark.slow), 2,
-                               pytest.param(3, marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("d", [1, 2, 3])
 def test_gather_search_matches_brute_force_with_a_30x_spread_and_far_clouds(d):
     x, h, act = _adversarial(d)
     _, ref = _assert_gather_exact(x, h, act)
@@ -233,7 +234,7 @@ def _assert_pair_list_exact(x, h, act, capacity=None):
     return pl
 
 
-@pytest.mark.parametrize("layout", ["table", "list"])
+@pytest.mark.parametrize("layout", [pytest.param("table", marks=pytest.mark.slow), "list"])
 def test_gather_search_with_clustered_and_non_finite_clouds(layout):
     """Clustered clouds (150 within 0.01 of the origin) among scattered ones, one with a NaN
     position and one with an infinite h: exact, and the two non-finite clouds in no pair —
@@ -252,6 +253,7 @@ def test_gather_search_with_clustered_and_non_finite_clouds(layout):
     assert int(t.count[7]) == 0 and int(t.count[9]) == 0
 
 
+@pytest.mark.slow
 def test_gather_search_overflows_with_its_needs_and_the_grown_capacity_is_exact():
     x, h, act = _adversarial(2)
     cap = cells.allocate_gather(x, h, act)

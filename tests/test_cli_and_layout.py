@@ -37,6 +37,7 @@ def test_cli_scenes_exact_and_run(tmp_path, capsys):
     assert main(["run", "no_such_scene"]) == 2
 
 
+@pytest.mark.slow
 def test_cli_runs_a_2d_scene_with_its_score_figure_and_vtk(tmp_path, capsys):
     """`pecm-jax run noh2d` at a coarse spacing: status ok, the capacity and the L1 score and
     Noh's plateau printed, a figure and ParaView point data written."""
@@ -112,6 +113,7 @@ def test_equal_mass_spacing():
                                rtol=1e-14)
 
 
+@pytest.mark.slow
 def test_padding_clouds_take_no_part():
     s = pj.build(pj.load_scene("model1"), "pecm", dx=4e-3)
     ref = pj.run(s)
@@ -159,6 +161,7 @@ def test_linear_correction_reproduces_constants_and_linears(weight):
     assert float(jnp.sum(bad)) == 0.0
 
 
+@pytest.mark.slow
 def test_n_c_1_runs_model1():
     """n_c = 1 on Model 1 at 2 mm: the peak density is the exact star density ρ*_L of the
     exact solver, to 1.5x the 0.19 % measured."""

@@ -96,6 +96,7 @@ def test_pecm_paper_models_put_the_contact_and_star_state_where_the_exact_soluti
     assert abs(x_c - x_exact) <= tol["contact"] * dx, (x_c - x_exact) / dx
 
 
+@pytest.mark.slow
 def test_thermodynamic_consistency():
     """With Π2 = H = Φ = 0 (α = β = g1 = g2 = δ = 0), eqs. (23) and (25) give
     de/dt = (p/ρ²) dρ/dt exactly."""
@@ -144,6 +145,7 @@ def test_simulate_is_one_pure_call_and_matches_the_driver():
     np.testing.assert_array_equal(np.asarray(carry.clouds.rho), np.asarray(r.clouds.rho))
 
 
+@pytest.mark.slow
 def test_float32_run_close_to_float64():
     r64 = shared_run("model1", dx=2e-3)
     r32 = shared_run("model1", dx=2e-3, precision="f32")
@@ -226,6 +228,7 @@ def test_run_leaves_the_setup_as_it_was_and_setups_are_frozen():
         s.smooth = None
 
 
+@pytest.mark.slow
 def test_kernel_normalised_and_gradient_consistent():
     k = CubicSpline()
     h = 0.7

@@ -44,13 +44,22 @@ def _rates_1d_and_nd(name, method, n_c):
     opts = dataclasses.replace(su.model.opts, n_c=n_c)
     cl = su.clouds
     support = get_kernel(opts.kernel).support
-    pairs = find_pairs(cl.x, cl.h, cl.active, su.model.capacity, support, opts.kernel_h)
-    r1 = evaluate_rates(cl, pairs, su.model.mats, su.params, opts)
+    mats, cap1 = su.model.mats, su.model.capacity
+
+    @jax.jit                                  # one program each, not op by op
+    def rates_1d(cl, params):
+        pairs = find_pairs(cl.x, cl.h, cl.active, cap1, support, opts.kernel_h)
+        return evaluate_rates(cl, pairs, mats, params, opts)
+
     cn = eqx.tree_at(lambda c: (c.x, c.v), cl, (cl.x[:, None], cl.v[:, None]))
     cap = allocate_cells(cn.x, cn.h, cn.active, support, opts.kernel_h)
-    table = find_neighbours(cn.x, cn.h, cn.active, cap, support, opts.kernel_h)
-    r2 = evaluate_rates_nd(cn, table, su.model.mats, su.params, opts)
-    return cl, r1, r2
+
+    @jax.jit
+    def rates_nd(cn, params):
+        table = find_neighbours(cn.x, cn.h, cn.active, cap, support, opts.kernel_h)
+        return evaluate_rates_nd(cn, table, mats, params, opts)
+
+    return cl, rates_1d(cl, su.params), rates_nd(cn, su.params)
 
 
 CASES_1D = [("sod", "pecm", 0)]
@@ -161,8 +170,8 @@ def test_rates_rotate_with_the_cloud():
                                atol=1e-12 * np.abs(np.asarray(r.rho)).max())
 
 
-@pytest.mark.parametrize("method,n_c", [("pecm", 1), pytest.param("pecm", 0, marks=pytest.mark.slow),
-                                        pytest.param("rkpm", 1, marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("method,n_c", [("pecm", 1), ("pecm", 0), ("rkpm", 1)])
 def test_pair_list_gives_the_table_rates(method, n_c):
     """The rates over the pair list (what free-space runs use) are the rates over the padded
     table of the same search, to 1e-12 of their scale, on a deformed state: a Noh cloud with
@@ -371,6 +380,7 @@ def test_plate_impact_centre_line_follows_the_1d_impact():
     assert abs(mom1[0] / mom0[0] - 1.0) < 5e-3
 
 
+@pytest.mark.slow
 def test_a_2d_run_animates_its_snapshots(tmp_path):
     """A coarse Noh run saved every 4 steps animates (matplotlib.animation, GIF): one frame per
     snapshot, and the frames differ (the inflow moves the clouds)."""
@@ -398,7 +408,8 @@ def _walled_box(method="pecm", n=12, boundary="wall"):
     return build_nd(sc, method)
 
 
-@pytest.mark.parametrize("method", ["pecm", pytest.param("rkpm", marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["pecm", "rkpm"])
 def test_walls_make_a_uniform_gas_at_rest_stay_at_rest(method):
     """A uniform gas at rest in a box walled on all four sides: with the mirror clouds (and the
     corners' images through both walls) every real cloud's kernel sums are complete, so every

@@ -13,6 +13,7 @@ from pecm_jax.metrics import errors_against
 EXT = {"kernel_h": "h_ij", "heat_pairs": "same_material"}
 
 
+@pytest.mark.slow
 def test_symmetric_pairs_match_brute_force():
     rng = np.random.default_rng(7)
     n = 60
@@ -67,6 +68,7 @@ def _sod(options):
     return r, mom, e_tot / e_tot0 - 1.0, err
 
 
+@pytest.mark.slow
 def test_symmetric_kernel_restores_sods_momentum_and_contact():
     """Sod between fixed-state ghosts: the exact total momentum grows at p_L − p_R (0.9) and
     the total energy is constant. With the gather kernel (h_i) PECM's spacing jump at the contact
@@ -167,7 +169,8 @@ def test_renormalised_gradient_makes_the_continuity_equation_exact_for_linear_fl
 @pytest.mark.parametrize("opts", [
     pytest.param({"gradient": "renormalised"}, marks=pytest.mark.slow),
     pytest.param({"pressure": "difference"}, marks=pytest.mark.slow),
-    pytest.param({"reconstruct": "van_leer"}, marks=pytest.mark.slow), SMOOTH])
+    pytest.param({"reconstruct": "van_leer"}, marks=pytest.mark.slow),
+    pytest.param(SMOOTH, marks=pytest.mark.slow)])
 def test_model2_stays_exact_with_the_smooth_flow_extensions(paper_scenes, opts):
     s = pj.build(paper_scenes["model2"], "pecm", dx=4e-3, options=opts)
     r = pj.run(s, progress=False)

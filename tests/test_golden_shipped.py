@@ -81,7 +81,14 @@ SMALL = list(make_shipped.cases("small"))
 FULL = list(make_shipped.cases("full"))
 
 
-@pytest.mark.parametrize("case", SMALL, ids=[c[0] for c in SMALL])
+# the material scenes' small cases (JWL, aluminium–steel) in the slow tier with the full ones:
+# the default tier keeps the paper models, Sod, Noh and the copper impact for every scheme
+SLOW_SMALL = ("jwl_copper/", "al_steel_impact/")
+
+
+@pytest.mark.parametrize("case", [c if not c[0].startswith(SLOW_SMALL)
+                                  else pytest.param(c, marks=pytest.mark.slow) for c in SMALL],
+                         ids=[c[0] for c in SMALL])
 def test_shipped_schemes_reproduce_their_golden_outputs_small(case):
     key, name, method, preset, dx = case
     _, manifest, golden = _load("small")

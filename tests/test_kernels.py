@@ -63,6 +63,7 @@ def test_scene_kernel_option_and_ghosts():
         assert s.n_ghost == int(np.ceil(k.support * sc.h0_over_dx)) + 1
 
 
+@pytest.mark.slow
 def test_model2_exact_with_wendland():
     """Paper Model 2 (moving contact, equal p and v): PECM with the Wendland kernel keeps it to
     round-off over the whole run, as with the cubic spline."""

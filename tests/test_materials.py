@@ -276,6 +276,7 @@ def test_scene_in_one_other_unit_system(tmp_path):
 PLATEAU_TOL = {"copper_impact": 0.035, "al_steel_impact": 0.075, "jwl_copper": 0.00075}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["copper_impact", "al_steel_impact", "jwl_copper"])
 def test_new_scenes_run_pecm(name):
     sc = load_scene(name)
@@ -287,6 +288,7 @@ def test_new_scenes_run_pecm(name):
     assert np.median(f["p"][near]) == pytest.approx(sol.p_star, rel=PLATEAU_TOL[name])
 
 
+@pytest.mark.slow
 def test_new_scene_runs_rkpm():
     sc = load_scene("copper_impact")
     res = pj.run(pj.build(sc, "rkpm", dx=4e-3), progress=False, on_error="return")
@@ -297,6 +299,7 @@ def test_new_scene_runs_rkpm():
     assert np.median(f["p"][near]) == pytest.approx(sol.p_star, rel=0.048)
 
 
+@pytest.mark.slow
 def test_a_fourth_eos_is_one_class():
     """Tait water in a scene next to copper: nothing but the class was needed."""
     sc = pj.Scene(name="water_copper",

@@ -50,8 +50,9 @@ def test_adversarial_smoothing_lengths(kernel_h):
     assert bool(pairs.overflow) and int(pairs.need) >= 1
 
 
-@pytest.mark.parametrize("kernel_h", ["h_i", "h_ij"])
-@pytest.mark.parametrize("support", [2.0, 3.0])
+@pytest.mark.parametrize("kernel_h,support", [("h_i", 3.0), ("h_ij", 2.0),
+                                              pytest.param("h_i", 2.0, marks=pytest.mark.slow),
+                                              pytest.param("h_ij", 3.0, marks=pytest.mark.slow)])
 def test_random_clouds_and_spread_of_h(kernel_h, support):
     rng = np.random.default_rng(3)
     n = 80
@@ -86,7 +87,7 @@ STATES = sorted({k.rsplit(":", 1)[0] for k in GOLDEN.files})
 
 
 # three states in the default tier (a paper model, Noh's wall, Sod's contact), the rest slow
-FAST_STATES = ("model1/pecm/1mm", "noh/pecm/1mm", "sod/pecm/720")
+FAST_STATES = ("sod/pecm/720",)
 
 
 @pytest.mark.parametrize("key", [k if k in FAST_STATES else pytest.param(k, marks=pytest.mark.slow)

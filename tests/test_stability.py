@@ -157,6 +157,7 @@ def reduced():
             for m, r, check in (("pecm", 1, False), ("rkpm", 0, False), ("rkpm", 0, True))}
 
 
+@pytest.mark.slow
 def test_the_matrix_shows_a_bar_of_its_cases_on_a_terminal(monkeypatch):
     terminal = fake_terminal(monkeypatch)
     out = S.run_cases(REDUCED[:1], "pecm", n_per_district=N_TEST, max_reallocations=1,
