@@ -117,6 +117,7 @@ def test_lattice_neighbour_count():
     assert np.all(np.asarray(t.count)[interior] == 25)
 
 
+@pytest.mark.slow
 def test_a_small_table_overflows_with_the_counts_needed_and_the_grown_one_is_exact():
     x, h, act = _adversarial(2, seed=3)
     t0 = _table(x, h, act)

@@ -428,6 +428,7 @@ def test_walls_make_a_uniform_gas_at_rest_stay_at_rest(method):
     assert m.mirrors >= 12 * 3
 
 
+@pytest.mark.slow
 def test_a_cloud_beyond_a_wall_is_a_named_status():
     """A cloud placed beyond the wall at x = 0: the step is refused as WALL_CROSSED, naming the
     cloud and its x, not run on into NaN."""

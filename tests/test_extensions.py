@@ -40,6 +40,7 @@ def test_symmetric_pairs_match_brute_force():
         pj.find_pairs(jnp.asarray(x), jnp.asarray(h), jnp.asarray(active), 16, kernel_h="h_max")
 
 
+@pytest.mark.slow
 def test_model2_stays_exact_with_the_extensions(paper_scenes):
     s = pj.build(paper_scenes["model2"], "pecm", dx=4e-3, options=EXT)
     r = pj.run(s, progress=False)

@@ -81,6 +81,7 @@ def test_model2_exact_with_wendland():
     assert np.max(np.abs(f["p"][real] / 2e10 - 1)) <= 1e-12
 
 
+@pytest.mark.slow
 def test_model1_with_wendland_close_to_cubic():
     """Model 1's normalised L1 of ρ with the Wendland kernel: 1.132 % against the cubic spline's
     1.106 % (2.3 % larger) measured on 2026-12-18; both bounds 1.5x that (3.5 % larger, and

@@ -246,7 +246,7 @@ def test_rkpm_refusals_are_silent_states_with_the_diagnostics_off(reduced):
     assert S.summarise(off)["silent"] >= 1 and S.summarise(on)["silent"] == 0
 
 
-@pytest.mark.parametrize("check", [False, True])
+@pytest.mark.parametrize("check", [pytest.param(False, marks=pytest.mark.slow), True])
 def test_a_nan_scheme_parameter_is_silent_without_diagnostics_and_stopped_with_them(check):
     """α = NaN (past Params.make, which refuses it) makes Π NaN in the first compressing pair:
     with the diagnostics it is stopped at step 0 on a non-finite value; without them it goes on
