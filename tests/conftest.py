@@ -24,6 +24,12 @@ from pathlib import Path
 os.environ.setdefault("PECM_JAX_CACHE_DIR",
                       str(Path(tempfile.gettempdir()) / "pecm-jax-test-compilation-cache"))
 
+# The tests compile with XLA's backend optimisations off (LLVM's expensive passes): a cold
+# compile is the larger part of the default tier's time, and the arithmetic is the same (no
+# fast-math either way; the golden outputs hold to 1e-12 under both). JAX_DISABLE_MOST_OPTIMIZATIONS=0
+# tests the programs as shipped.
+os.environ.setdefault("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")
+
 import jax  # noqa: E402
 import pytest  # noqa: E402
 

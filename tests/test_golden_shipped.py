@@ -81,9 +81,9 @@ SMALL = list(make_shipped.cases("small"))
 FULL = list(make_shipped.cases("full"))
 
 
-# the material scenes' small cases (JWL, aluminium–steel) in the slow tier with the full ones:
-# the default tier keeps the paper models, Sod, Noh and the copper impact for every scheme
-SLOW_SMALL = ("jwl_copper/", "al_steel_impact/")
+# the material scenes' small cases (JWL, aluminium–steel, copper) in the slow tier with the full
+# ones: the default tier keeps the paper models, Sod and Noh for every scheme
+SLOW_SMALL = ("jwl_copper/", "al_steel_impact/", "copper_impact/")
 
 
 @pytest.mark.parametrize("case", [c if not c[0].startswith(SLOW_SMALL)
