@@ -86,7 +86,11 @@ def score(scene, x, v, rho, p, e, m, t: float) -> dict:
         r_s = fn(np.zeros(1), t)["r_shock"]
         r_s = float(np.asarray(r_s))
         plateau = (r > 0.25 * r_s) & (r < 0.75 * r_s)
-        out["plateau"] = float(np.sum(rho[plateau] * vol[plateau]) / np.sum(vol[plateau]))
+        # the volume-weighted mean density over the band; NaN (and a count of 0) when the run
+        # is too coarse to put a cloud in it
+        out["plateau_clouds"] = int(np.sum(plateau))
+        out["plateau"] = (float(np.sum(rho[plateau] * vol[plateau]) / np.sum(vol[plateau]))
+                          if plateau.any() else float("nan"))
         out["plateau_exact"] = ((gamma + 1.0) / (gamma - 1.0)) ** d
         edges = np.linspace(0.0, 2.0 * r_s, 41)
         cen = 0.5 * (edges[1:] + edges[:-1])

@@ -24,12 +24,6 @@ from pathlib import Path
 os.environ.setdefault("PECM_JAX_CACHE_DIR",
                       str(Path(tempfile.gettempdir()) / "pecm-jax-test-compilation-cache"))
 
-# The tests compile with XLA's backend optimisations off (LLVM's expensive passes): a cold
-# compile is the larger part of the default tier's time, and the arithmetic is the same (no
-# fast-math either way; the golden outputs hold to 1e-12 under both). JAX_DISABLE_MOST_OPTIMIZATIONS=0
-# tests the programs as shipped.
-os.environ.setdefault("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")
-
 import jax  # noqa: E402
 import pytest  # noqa: E402
 
@@ -53,8 +47,15 @@ def pytest_addoption(parser):
 def pytest_configure(config):
     if config.getoption("full"):
         config.option.markexpr = ""
-    config._tier = {"default": config.option.markexpr == "not slow", "start": time.time(),
-                    "over": []}
+    default = config.option.markexpr == "not slow"
+    if default and os.environ.get("JAX_DISABLE_MOST_OPTIMIZATIONS") is None:
+        # The default tier compiles with XLA's backend optimisations off: a cold compile is most
+        # of its time. The rounding is not the same: the default tier's small golden outputs hold
+        # to 1e-12 under it, the full-size ones do not (measured: up to 5.8e-8 on RKPM's
+        # Sod720), so ``--full`` (CI), and any other selection, runs the programs as they ship.
+        # JAX_DISABLE_MOST_OPTIMIZATIONS=0 runs the default tier as shipped too.
+        jax.config.update("jax_disable_most_optimizations", True)
+    config._tier = {"default": default, "start": time.time(), "over": []}
     _CONFIG["config"] = config
 
 
