@@ -43,6 +43,7 @@ import numpy as np
 from jaxtyping import Array, Bool, Int
 
 from .exceptions import InputError
+from .kernels import sum_components
 
 __all__ = ["CellCapacity", "NeighbourTable", "find_neighbours", "allocate_cells",
            "brute_force_pairs", "table_pairs", "MAX_TABLE", "GatherCapacity", "find_gather",
@@ -228,7 +229,7 @@ def find_neighbours(x, h, active, capacity: CellCapacity, support: float = 2.0,
             if box[a] is not None:
                 length = box[a][1] - box[a][0]
                 r = r.at[..., a].set(r[..., a] - length * jnp.round(r[..., a] / length))
-        dist2 = jnp.sum(r * r, axis=-1)
+        dist2 = sum_components(r * r)
         hi_, hj = h[i][:, None], h[cand]
         rmax = support * jnp.maximum(hi_, hj)
         keep = (cvalid & (ok_row & act[i])[:, None] & act[cand] & (dist2 < rmax * rmax))
@@ -462,7 +463,7 @@ def _gather_candidates(x, h, active, n_candidates: int, stencil: int, support: f
     xr = jnp.concatenate([x, reach[:, None]], axis=1)
     xr_i, x_j = xr[i], x[order][js]
     r = xr_i[:, :d] - x_j
-    dist2 = jnp.sum(r * r, axis=-1)
+    dist2 = sum_components(r * r)
     # inactive clouds sort last (key imax) and are in no row's run
     keep = valid & (dist2 < xr_i[:, d] * xr_i[:, d])
     return dict(n=n, i=i, js=js, order=order, keep=keep, dist2=dist2, act=act, s_i=s_i,

@@ -19,7 +19,19 @@ import jax.numpy as jnp
 
 from .exceptions import InputError
 
+
 __all__ = ["Kernel", "CubicSpline", "WendlandC2", "KERNELS", "get_kernel"]
+
+
+def sum_components(a):
+    """Σ_k a[..., k] over the trailing vector axis (length d ≤ 3), written out as d − 1 adds:
+    XLA's CPU backend fuses these into the pair loop, where a reduction over the short axis
+    runs as a separate, slower loop (docs/two_dimensions.md, "Cost in 2D"). The same sum, in
+    the same order, as ``jnp.sum(a, axis=-1)``."""
+    out = a[..., 0]
+    for k in range(1, a.shape[-1]):
+        out = out + a[..., k]
+    return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,7 +68,7 @@ class Kernel:
         shape (..., d). |r| is taken with the double-``where`` guard, so W, ∇W and their
         derivatives are finite at r = 0 (∇W = 0 there, its Jacobian σ_d f''(0) / h^(d+2) I)."""
         dim = _dim_of(r)
-        r2 = jnp.sum(r * r, axis=-1)
+        r2 = sum_components(r * r)
         pos = r2 > 0.0
         dist = jnp.where(pos, jnp.sqrt(jnp.where(pos, r2, 1.0)), 0.0)
         inv_h = 1.0 / h

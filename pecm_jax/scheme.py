@@ -22,7 +22,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .exceptions import InputError
-from .kernels import get_kernel
+from .kernels import get_kernel, sum_components
 from .state import Clouds, MaterialTable
 
 __all__ = ["Params", "Options", "PairGeometry", "Rates", "eos", "TABLE_III", "Space", "LINE",
@@ -172,7 +172,7 @@ class Space:
 
     def dot(self, a, b):
         """a · b."""
-        return jnp.sum(a * b, axis=-1) if self.vector else a * b
+        return sum_components(a * b) if self.vector else a * b
 
     def scale(self, s, a):
         """s a for a scalar s and a vector a."""
@@ -184,7 +184,7 @@ class Space:
 
     def norm2(self, a):
         """|a|²."""
-        return jnp.sum(a * a, axis=-1) if self.vector else a**2
+        return sum_components(a * a) if self.vector else a**2
 
     def lift(self, mask):
         """A per-pair mask broadcast against a vector."""
@@ -349,7 +349,7 @@ def corrected_kernel_nd(a0, a1, w, dw, r, h_i):
     if a0.ndim < w.ndim:                  # per cloud, over the rows of a table
         a0, a1, h_i = a0[:, None], a1[:, None, :], h_i[:, None]
     inv_h = 1.0 / h_i
-    c = a0 + jnp.sum(a1 * r, axis=-1) * inv_h
+    c = a0 + sum_components(a1 * r) * inv_h
     return c * w, c[..., None] * dw + (w * inv_h)[..., None] * a1
 
 
