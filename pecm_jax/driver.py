@@ -7,7 +7,8 @@ one program) and :func:`pecm_jax.stress.run_one` (the stress matrix); calibratio
 runs with :func:`run`. A chunk stops after the block in which its run ended.
 Between chunks :func:`drive` reads the status (:mod:`pecm_jax.status`) and moves the progress
 bar. On neighbour overflow it grows the extra-pair capacity to what the refused step needed,
-with headroom, and reruns the chunk from its start (pairs are never dropped; after
+with headroom, and goes on from the refused step (the chunk is rerun from its start only
+when it saves the state after every block; pairs are never dropped; after
 ``max_reallocations``, or past the memory bound :data:`pecm_jax.neighbours.MAX_EXTRA`, it stops
 like any other refused step). A chunk is compiled once per input signature and kept for the
 process (:func:`compiled`), so runs of one shape share their programs.
@@ -23,14 +24,16 @@ import math
 import time
 from typing import Any, Callable
 
+import equinox as eqx
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from .exceptions import InputError
 from .cache import Compiled, signature
 from .cells import (CellCapacity, GatherCapacity, PairCapacity, allocate_cells, allocate_gather,
                     allocate_pair_list)
-from .integrate import ModelND, advance, init_carry, stable_dt
+from .integrate import ModelND, Status, advance, init_carry, stable_dt
 from .kernels import get_kernel
 from .neighbours import MAX_EXTRA, allocate
 from .progress import BY_FRACTION, move_to
@@ -95,9 +98,18 @@ class Result:
         return {k: v[keep] for k, v in d.items()}
 
 
+def _skips(model) -> bool:
+    """Whether a chunk skips its frozen steps (:func:`~pecm_jax.integrate.advance`'s
+    ``skip_done``): a d-dimensional run's steps cost enough for the ``lax.cond`` to pay (the
+    rest of the block in which the run ended or was refused is not computed); the 1D programs
+    are kept as they were."""
+    return isinstance(model, ModelND)
+
+
 def _chunk_fn():
     def f(carry, model, params, n_blocks, block, save):
-        return advance(carry, model, params, n_blocks, block, save, early_exit=not save)
+        return advance(carry, model, params, n_blocks, block, save, early_exit=not save,
+                       skip_done=_skips(model))
     return jax.jit(f, static_argnames=("n_blocks", "block", "save"))
 
 
@@ -125,8 +137,8 @@ batched_chunk = _batched_chunk_fn()
 
 def _sequence_chunk_fn():
     def f(carries, models, params, n_blocks, block, save):
-        outs = [advance(c, m, p, n_blocks, block, False, early_exit=True)
-                for c, m, p in zip(carries, models, params)]
+        outs = [advance(c, m, p, n_blocks, block, False, early_exit=True,
+                        skip_done=_skips(m)) for c, m, p in zip(carries, models, params)]
         return tuple(o[0] for o in outs), tuple(o[1] for o in outs)
     return jax.jit(f, static_argnames=("n_blocks", "block", "save"))
 
@@ -243,6 +255,11 @@ def drive(carry, model, params, *, limit, chunk_steps: int = 500, block: int = 5
             if fits:
                 realloc += 1
                 model = grown
+                if not save:
+                    # go on from the refused step: it left the state as it was before it (the
+                    # steps before it are the same with the grown capacity: their pairs fit)
+                    steps_run += int(np.max(per_member(out, lambda n: n))) * block
+                    carry = _resumed(new, over, layout)
                 continue
         carry = new
         steps_run += (n_blocks if save else int(np.max(per_member(out, lambda n: n)))) * block
@@ -259,6 +276,24 @@ def drive(carry, model, params, *, limit, chunk_steps: int = 500, block: int = 5
     return Driven(carry=carry, model=model, reallocations=realloc, compile_time=compile_time,
                   wall_time=time.perf_counter() - wall0 - compile_time, steps_run=steps_run,
                   halted=halted)
+
+
+def _resumed(carry, over, layout: str):
+    """``carry`` with the status of each member refused for neighbour overflow (``over``, one
+    entry per member) reset to OK: a refused step leaves the clouds, the time and the counts as
+    they were before it, so the run goes on from that step."""
+    def reset(c, dtype):
+        return eqx.tree_at(lambda q: q.status, c, Status.ok(dtype))
+    if layout == "sequence":
+        return tuple(reset(c, c.t.dtype) if o else c for c, o in zip(carry, over))
+    ok = Status.ok(carry.t.dtype)
+    mask = np.asarray(over)
+    if layout == "single":
+        return reset(carry, carry.t.dtype) if bool(mask[0]) else carry
+    sel = lambda a, b: jnp.where(jnp.asarray(mask).reshape((-1,) + (1,) * (a.ndim - 1)), b, a)
+    status = jax.tree_util.tree_map(lambda a, b: sel(a, jnp.broadcast_to(b, a.shape)),
+                                    carry.status, ok)
+    return eqx.tree_at(lambda q: q.status, carry, status)
 
 
 def final_report(status, clouds, model, *, t: float, t_end: float, steps: int, limit: int,

@@ -466,3 +466,19 @@ def test_an_impact_on_a_rigid_wall_is_the_symmetric_impact():
     assert abs(np.sum(m * v[:, 1])) < 1e-9 * np.sum(m) * 500.0
     s = score(sc, x, v, np.asarray(c.rho)[real], p, np.asarray(c.e)[real], m, res.t)
     assert s["errors"]["rho"]["L1_mean"] < 0.025 * cu.rho
+
+
+@pytest.mark.slow
+def test_a_run_that_grows_its_capacity_goes_on_from_the_refused_step():
+    """On neighbour overflow the driver grows the pair list and goes on from the refused step
+    (which left the state as it was): the run ends bit for bit where the run that had the
+    grown capacity from the start ends, with the same step count."""
+    su = build_nd(load_scene_nd("noh2d").replace(t_end=0.3), "pecm", dx=0.1)
+    a = run(su, progress=False)
+    assert a.ok and a.reallocations >= 1
+    big = dataclasses.replace(su, model=dataclasses.replace(
+        su.model, capacity=a.setup.model.capacity))
+    b = run(big, allocate=False, progress=False)
+    assert b.ok and b.reallocations == 0 and a.steps == b.steps and a.t == b.t
+    for k in ("x", "v", "rho", "e", "h"):
+        assert np.array_equal(np.asarray(getattr(a.clouds, k)), np.asarray(getattr(b.clouds, k))), k
