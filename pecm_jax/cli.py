@@ -325,9 +325,53 @@ def _cmd_order(args):
 # ---------------------------------------------------------------------------------------------
 # calibrate
 
+def _cmd_calibrate_nd(args, names, init) -> int:
+    """``calibrate`` on a d-dimensional scene (:mod:`pecm_jax.calibrate_nd`)."""
+    from .calibrate import parse_scene
+    from .calibrate_nd import calibrate_nd, prepare_nd
+    if len(args.scene) != 1:
+        raise InputError("a d-dimensional calibration takes one scene, got "
+                         f"{len(args.scene)}: {args.scene}")
+    for flag, val in (("--options", args.options), ("--preset", args.preset)):
+        if val not in (None, "paper"):
+            raise InputError(f"{flag} is not taken by a d-dimensional calibration")
+    spec = parse_scene(args.scene[0])
+    prep = prepare_nd(spec.scene, args.method, dx=spec.dx, t_end=args.t_end, params=init)
+    res = calibrate_nd(prep, steps=args.steps, lr=args.lr, names=names,
+                       progress=not args.quiet)
+    print(f"calibrated on {res.label} ({prep.n_steps} steps a run): loss "
+          f"{res.initial_loss:.5g} -> {res.best_loss:.5g} ({100 * res.reduction:.1f} % lower, "
+          f"best step {res.best_step}); wall {res.wall_time:.0f} s (compile "
+          f"{res.compile_time:.0f} s)")
+    for k, v in res.params.items():
+        print(f"  {k:6s} {res.initial_params[k]:.6g} -> {v:.6g}")
+    for tag, sc in (("initial", res.score_initial), ("best", res.score_best)):
+        l1 = {f: e["L1"] for f, e in sc["errors"].items()}
+        extra = "".join(f", {k} {sc[k]:.4g}" for k in ("plateau", "shock_radius") if k in sc)
+        print(f"  {tag:7s} L1 " + ", ".join(f"{f} {v:.4g}" for f, v in l1.items()) + extra)
+    for h in res.history:
+        if not h["accepted"]:
+            print(f"  step {h['step']} failed: {h.get('failure')}")
+    if args.out:
+        out = dict(scene=res.label, params=res.params, initial_params=res.initial_params,
+                   initial_loss=res.initial_loss, best_loss=res.best_loss,
+                   best_step=res.best_step, history=res.history,
+                   score_initial=res.score_initial, score_best=res.score_best,
+                   wall_time=res.wall_time, compile_time=res.compile_time)
+        Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
+        print(f"wrote {args.out}")
+    return 0
+
+
 def _cmd_calibrate(args) -> int:
     names = tuple(n.strip() for n in args.names.split(",") if n.strip())
     init = read_json_table(args.params, "params", "--params") or {}
+    if any(_is_nd(s.partition("@")[0]) for s in args.scene):
+        return _cmd_calibrate_nd(args, names, init)
+    for flag, val in (("--t-end", args.t_end), ("--method", args.method != "pecm" or None)):
+        if val is not None:
+            raise InputError(f"{flag} is for a d-dimensional calibration; a 1D training "
+                             "scene's method and t_end come from the scene")
     res = calibrate(args.scene, steps=args.steps, lr=args.lr, names=names, init=init,
                     patience=args.patience, progress=not args.quiet,
                     options=read_json_table(args.options, "options", "--options"),
@@ -451,7 +495,9 @@ def make_parser():
                        "against the exact solutions")
     c.add_argument("scene", nargs="+", help="training scenes: a shipped name or .toml path, "
                    "optionally @dx in metres (default: twice the scene's dx, 4x on a fixed "
-                   "domain: model1 -> 2 mm, sod -> 0.01), e.g. model1 sod")
+                   "domain: model1 -> 2 mm, sod -> 0.01), e.g. model1 sod; or one "
+                   "d-dimensional scene with an exact solution in jax (noh2d, noh3d, sod2d), "
+                   "e.g. noh2d@0.1 (default: the scene's dx)")
     c.add_argument("--steps", type=int, default=40, help="optimiser steps (default 40)")
     c.add_argument("--lr", type=float, default=0.1, help="Adam learning rate in log space "
                    "(default 0.1)")
@@ -465,6 +511,10 @@ def make_parser():
                    "without improvement")
     c.add_argument("--out", default=None, help="write the calibrated parameters (JSON)")
     c.add_argument("--quiet", action="store_true", help="no progress bar")
+    c.add_argument("--method", default="pecm", choices=["pecm", "rkpm"],
+                   help="a d-dimensional scene's scheme (default pecm)")
+    c.add_argument("--t-end", type=float, default=None,
+                   help="a d-dimensional scene's end time (default the scene's)")
     c.set_defaults(fn=_cmd_calibrate)
 
     k = sub.add_parser("cache", help="show where the persistent compilation cache is and how "
