@@ -243,11 +243,15 @@ def drive(carry, model, params, *, limit, chunk_steps: int = 500, block: int = 5
         if not halted and realloc < max_reallocations and np.any(over):
             need = per_member(new, lambda c: c.status.value)
             if seq:
-                grown = tuple(m.reallocated(int(n)) if o else m
-                              for m, o, n in zip(model, over, need))
+                grown = tuple((m.regrown(c.clouds, int(n)) if isinstance(m, ModelND)
+                               else m.reallocated(int(n))) if o else m
+                              for m, c, o, n in zip(model, new, over, need))
                 fits = all(_fits(m) for m in grown)
+            elif isinstance(model, ModelND) and layout == "vmap":
+                grown = _regrown_batch(model, new.clouds, over, need)
+                fits = _fits(grown)
             elif isinstance(model, ModelND):
-                grown = model.regrown(new.clouds)
+                grown = model.regrown(new.clouds, int(need[0]))
                 fits = _fits(grown)
             else:
                 grown = model.reallocated(int(np.max(np.where(over, need, 0))))
@@ -276,6 +280,17 @@ def drive(carry, model, params, *, limit, chunk_steps: int = 500, block: int = 5
     return Driven(carry=carry, model=model, reallocations=realloc, compile_time=compile_time,
                   wall_time=time.perf_counter() - wall0 - compile_time, steps_run=steps_run,
                   halted=halted)
+
+
+def _regrown_batch(model, clouds, over, need):
+    """A batched d-dimensional ``model`` with the capacity each overflowed member's state
+    (``clouds``, leading batch axis) needs (:meth:`~pecm_jax.integrate.ModelND.regrown`), the
+    largest over them: the batch shares one (static) capacity."""
+    from .sweep import shared_capacity
+    grown = [model.regrown(jax.tree_util.tree_map(lambda a: a[i], clouds), int(need[i]))
+             for i in np.flatnonzero(np.asarray(over))]
+    return dataclasses.replace(model, capacity=shared_capacity([model] + grown),
+                               mirrors=max(m.mirrors for m in [model] + grown))
 
 
 def _resumed(carry, over, layout: str):

@@ -128,6 +128,13 @@ class Model(eqx.Module):
         return r, pairs.overflow, pairs.first_overflow, pairs.need
 
 
+#: when a step is refused for overflow (:meth:`ModelND.regrown`), a pair-list count whose
+#: need is above FULL of its capacity grows to 1.5 × the need, and one whose capacity is
+#: more than LOOSE × the need shrinks to 1.5 × the need (the new program is compiled anyway)
+FULL = 0.85
+LOOSE = 2.0
+
+
 class ModelND(eqx.Module):
     """What a run in d = 1, 2, 3 dimensions needs besides the clouds (positions and velocities
     (N, d)) and the parameters: the materials and t_end (arrays), and, static, the options,
@@ -208,21 +215,33 @@ class ModelND(eqx.Module):
         return dataclasses.replace(self, capacity=cap,
                                    mirrors=2 * self.mirrors if self.walls else self.mirrors)
 
-    def regrown(self, clouds: Clouds) -> "ModelND":
+    def regrown(self, clouds: Clouds, need_pairs: int = 0) -> "ModelND":
         """This model with room for the neighbours of ``clouds`` (the state before a refused
         step) with 1.5 × their needs (more than a first allocation's 1.25: a compressing flow
-        keeps filling its cells, and each capacity is a compile of its own), never less than
-        it has. A gather search's stencil grows by one cell beyond the state's need (the
-        refused stage may reach one further; a stencil cell is cheap, where doubling the lists
-        for it would double every later pass); where nothing would grow, twice the capacity."""
+        keeps filling its cells, and each capacity is a compile of its own); on the cell list
+        and the gather table never less than it has. On the pair list only what is full grows: the candidates and the pairs whose
+        need (the state's, or for the pairs the refused step's ``need_pairs``) is above
+        :data:`FULL` of their capacity, and the stencil, by one cell beyond the state's need,
+        when the state fills it (the refused stage may reach one further; a stencil cell is
+        cheap, where growing the lists for it would slow every later pass); a list more than
+        :data:`LOOSE` × its need shrinks to 1.5 × it (a wider stencil has fewer candidates).
+        Where nothing would grow, twice the capacity."""
         support = get_kernel(self.opts.kernel).support
         grown = self.with_room_for_mirrors(clouds, 1.5)
         clouds = grown.with_mirrors(clouds)[0]
         cap = self.capacity
         if isinstance(cap, PairCapacity):
-            new = allocate_pair_list(clouds.x, clouds.h, clouds.active, support, headroom=1.5)
-            new = PairCapacity(max(new.candidates, cap.candidates), max(new.pairs, cap.pairs),
-                               min(STENCIL_MAX, max(new.stencil, cap.stencil + 1)))
+            now = allocate_pair_list(clouds.x, clouds.h, clouds.active, support, headroom=1.0)
+
+            def fit(need, have):
+                sized = int(math.ceil(1.5 * need / 64.0)) * 64
+                if need > FULL * have:
+                    return max(have, sized)
+                return sized if have > LOOSE * need else have
+            new = PairCapacity(fit(now.candidates, cap.candidates),
+                               fit(max(now.pairs, int(need_pairs)), cap.pairs),
+                               min(STENCIL_MAX, now.stencil + 1) if now.stencil >= cap.stencil
+                               else cap.stencil)
         elif isinstance(cap, GatherCapacity):
             new = allocate_gather(clouds.x, clouds.h, clouds.active, support, headroom=1.5)
             new = GatherCapacity(max(new.candidates, cap.candidates),

@@ -32,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .exceptions import InputError
-from .integrate import init_carry
+from .integrate import ModelND, init_carry
 from .progress import BY_FRACTION
 from .progress import bar as progress_bar
 from .cache import signature
@@ -75,6 +75,43 @@ class SweepResult:
         return all(r.ok for r in self.results)
 
 
+#: the static model fields a batch shares (each member gets the largest): the 1D window and
+#: extra pairs; a d-dimensional model's pair capacity, cloud count and mirror slots
+SHARED = ("k_half", "n_extra", "capacity", "n_clouds", "mirrors")
+
+
+def _count(clouds) -> int:
+    """The clouds of one (unbatched) member: positions (N,) in 1D, (N, d) in d dimensions."""
+    return int(clouds.x.shape[0])
+
+
+def _pad_nd(clouds, n: int):
+    """A d-dimensional member padded with inactive clouds to ``n`` (safe values: ρ = m = h = 1,
+    beyond the clouds along every axis; inactive clouds take part in no search or sum)."""
+    extra = n - _count(clouds)
+    if extra <= 0:
+        return clouds
+    dt, d = clouds.x.dtype, clouds.x.shape[1]
+    far = jnp.max(clouds.x) + 1.0 + jnp.arange(1, extra + 1, dtype=dt)
+    pad = lambda a, val: jnp.concatenate([a, jnp.full((extra,) + a.shape[1:], val, a.dtype)])
+    return dataclasses.replace(
+        clouds, x=jnp.concatenate([clouds.x, jnp.broadcast_to(far[:, None], (extra, d))]),
+        v=pad(clouds.v, 0.0), rho=pad(clouds.rho, 1.0), e=pad(clouds.e, 0.0),
+        h=pad(clouds.h, 1.0), m=pad(clouds.m, 1.0), material=pad(clouds.material, 0),
+        district=pad(clouds.district, 0), ghost=pad(clouds.ghost, False),
+        active=pad(clouds.active, False))
+
+
+def shared_capacity(models):
+    """The d-dimensional capacity every member fits: the largest of each count."""
+    caps = [m.capacity for m in models]
+    kind = type(caps[0])
+    if any(type(c) is not kind for c in caps):
+        raise InputError(f"sweep: members search their neighbours differently "
+                         f"({sorted({type(c).__name__ for c in caps})})")
+    return kind(*(max(getattr(c, f.name) for c in caps) for f in dataclasses.fields(kind)))
+
+
 def program_key(setup) -> tuple:
     """What members of one vmapped program must share: every static field of the model but
     its neighbour capacity (which the batch shares: the largest), i.e. the scheme options, the
@@ -82,7 +119,7 @@ def program_key(setup) -> tuple:
     material table's structure and size."""
     m = setup.model
     static = tuple((f.name, getattr(m, f.name)) for f in dataclasses.fields(m)
-                   if f.metadata.get("static") and f.name not in ("k_half", "n_extra"))
+                   if f.metadata.get("static") and f.name not in SHARED)
     return static + (("dtype", jnp.dtype(setup.dtype).name),
                      ("materials", signature(m.mats)))
 
@@ -120,18 +157,28 @@ def stack_setups(setups, pad_to: int | None = None, k_half: int | None = None,
     if not setups:
         raise InputError("sweep: no members")
     _check_compatible(setups)
-    n = max(s.clouds.n for s in setups)
+    nd = isinstance(setups[0].model, ModelND)
+    n = max(_count(s.clouds) for s in setups)
     if pad_to is not None:
         if pad_to < n:
             raise InputError(f"sweep: pad_to={pad_to} is smaller than the largest member ({n})")
         n = pad_to
+    stack = lambda *a: jnp.stack(a)
+    if nd:
+        clouds = [_pad_nd(s.clouds, n) for s in setups]
+        models = [initial_capacity(s.model, s.clouds) if allocate else s.model for s in setups]
+        cap = shared_capacity(models)
+        mirrors = max(m.mirrors for m in models)
+        models = [dataclasses.replace(m, capacity=cap, n_clouds=n, mirrors=mirrors)
+                  for m in models]
+        return (jax.tree_util.tree_map(stack, *clouds), jax.tree_util.tree_map(stack, *models),
+                jax.tree_util.tree_map(stack, *[s.params for s in setups]))
     kh = k_half if k_half is not None else max(s.model.k_half for s in setups)
     clouds = [s.clouds.pad_to(n) for s in setups]
     models = [dataclasses.replace(s.model, k_half=kh) for s in setups]
     n_extra = max((initial_capacity(m, c) if allocate else m).n_extra
                   for m, c in zip(models, clouds))
     models = [dataclasses.replace(m, n_extra=n_extra) for m in models]
-    stack = lambda *a: jnp.stack(a)
     return (jax.tree_util.tree_map(stack, *clouds), jax.tree_util.tree_map(stack, *models),
             jax.tree_util.tree_map(stack, *[s.params for s in setups]))
 
@@ -203,7 +250,7 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
         raise InputError("sweep: layout='sequence' runs on one device; use shard=False")
     est = [estimate_steps(s) for s in setups]
     if layout == "auto":
-        alike = len({s.clouds.n for s in setups}) == 1 and max(est) <= 1.25 * min(est)
+        alike = len({_count(s.clouds) for s in setups}) == 1 and max(est) <= 1.25 * min(est)
         layout = "vmap" if shard or alike else "sequence"
     limit = max_steps or (100 * max(est) + 100)
     if layout == "sequence":
@@ -215,6 +262,9 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
     members = setups + [setups[-1]] * (n_batch - nm)     # copies, dropped at the end
     clouds, model, params = stack_setups(members, allocate=allocate)
     n_orig = [int(np.asarray(s.clouds.active).sum()) for s in setups]
+    nd = isinstance(model, ModelND)
+    shared = lambda m: ({"capacity": m.capacity, "mirrors": m.mirrors} if nd else
+                        {"k_half": m.k_half, "n_extra": m.n_extra})
     carry = jax.vmap(init_carry)(clouds)
     sharding = mesh_sharding(n_dev) if shard else None
     if sharding is not None:
@@ -235,15 +285,15 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
         ti, si = float(host.t[i]), int(host.step[i])
         rep = final_report(st, cl, model, t=ti, t_end=float(s.model.t_end), steps=si,
                            limit=limit, reallocations=realloc, method=s.model.opts.method)
-        msetup = dataclasses.replace(s, model=dataclasses.replace(
-            s.model, k_half=model.k_half, n_extra=model.n_extra))
+        msetup = dataclasses.replace(s, model=dataclasses.replace(s.model, **shared(model)))
         results.append(Result(setup=msetup, clouds=cl, t=ti, steps=si, status=rep,
-                              wall_time=wall, compile_time=compile_time, k_half=model.k_half,
-                              n_extra=model.n_extra, reallocations=realloc,
+                              wall_time=wall, compile_time=compile_time,
+                              k_half=getattr(model, "k_half", 0),
+                              n_extra=getattr(model, "n_extra", 0), reallocations=realloc,
                               fallback_steps=int(host.fallback_steps[i]),
                               fallback_max=int(host.fallback_max[i])))
     return SweepResult(results=results, wall_time=wall, compile_time=compile_time,
-                       steps_run=d.steps_run, n_devices=n_dev, k_half=model.k_half,
+                       steps_run=d.steps_run, n_devices=n_dev, k_half=getattr(model, "k_half", 0),
                        reallocations=realloc, groups=[list(range(nm))])
 
 
@@ -268,10 +318,12 @@ def _sequence(setups, *, limit, chunk_steps, block, progress, max_reallocations,
                            limit=limit, reallocations=d.reallocations, method=method)
         results.append(Result(setup=dataclasses.replace(s, model=m), clouds=cl, t=t,
                               steps=steps, status=rep, wall_time=d.wall_time,
-                              compile_time=d.compile_time, k_half=m.k_half, n_extra=m.n_extra,
+                              compile_time=d.compile_time, k_half=getattr(m, "k_half", 0),
+                              n_extra=getattr(m, "n_extra", 0),
                               reallocations=d.reallocations, fallback_steps=int(c.fallback_steps),
                               fallback_max=int(c.fallback_max)))
     return SweepResult(results=results, wall_time=d.wall_time, compile_time=d.compile_time,
-                       steps_run=d.steps_run, n_devices=1, k_half=max(m.k_half for m in d.model),
+                       steps_run=d.steps_run, n_devices=1,
+                       k_half=max(getattr(m, "k_half", 0) for m in d.model),
                        reallocations=d.reallocations, groups=[list(range(len(setups)))],
                        layout="sequence")
