@@ -52,11 +52,10 @@ def main(argv=None):
     }
     print(f"{a.scene} to t = {a.t_end}, ΔX = {a.dx}: one program against separate runs "
           "(second call of each; compile of the first)")
-    print(f"| batch | members | clouds | batch run s | batch compile s | separate run s | "
-          f"separate compile s | run ratio | max rel. diff |")
+    print("| batch | members | clouds | batch run s | batch compile s | separate run s | "
+          "separate compile s | run ratio | max rel. diff |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for name, (setups, layout) in batches.items():
-        t0 = time.perf_counter()
         first = sweep(setups, layout=layout, progress=False)
         c_batch = first.compile_time
         res = sweep(setups, layout=layout, progress=False)
@@ -74,7 +73,6 @@ def main(argv=None):
         n = "/".join(str(int(s.n_real)) for s in setups)
         print(f"| {name} | {len(setups)} | {n} | {t_batch:.1f} | {c_batch:.1f} | {t_sep:.1f} | "
               f"{c_sep:.1f} | {t_batch / t_sep:.2f} | {diff:.1e} |", flush=True)
-        del t0
 
 
 if __name__ == "__main__":
