@@ -194,7 +194,8 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
     capacity, so a member costs what its own run costs (one device). ``'auto'``: ``'vmap'``
     when the members have one (padded) cloud count and step estimates within 25 % of each
     other (an ensemble of parameter sets), or the batch is sharded; else ``'sequence'`` (a
-    resolution sweep).
+    resolution sweep, and any d-dimensional batch: measured slower under vmap than one by
+    one on the CPU, ``benchmarks/sweep_nd.py``).
 
     Members may differ in cloud count, ΔX, t_end, materials and scheme parameters. Members
     that cannot share one program (another method or scheme options, ``check``, precision or
@@ -251,7 +252,11 @@ def sweep(setups, *, chunk_steps: int = 500, block: int = 50, shard: bool | None
     est = [estimate_steps(s) for s in setups]
     if layout == "auto":
         alike = len({_count(s.clouds) for s in setups}) == 1 and max(est) <= 1.25 * min(est)
-        layout = "vmap" if shard or alike else "sequence"
+        # a d-dimensional batch under vmap ran 4.5x slower than its members one by one
+        # (benchmarks/sweep_nd.py; likely the pair passes' conds turned selects and the
+        # batched gathers and segment sums), so it is vmapped only when asked or sharded
+        nd = isinstance(setups[0].model, ModelND)
+        layout = "vmap" if shard or (alike and not nd) else "sequence"
     limit = max_steps or (100 * max(est) + 100)
     if layout == "sequence":
         return _sequence(setups, limit=limit, chunk_steps=chunk_steps, block=block,

@@ -34,6 +34,8 @@ def test_a_2d_resolution_sweep_equals_separate_runs(layout):
     setups = [build_nd(NOH, "pecm", dx=dx) for dx in (0.2, 0.1)]
     res = sweep(setups, layout=layout, progress=False)
     assert res.layout == layout and len(res) == 2
+    if layout == "sequence":     # what 'auto' picks for a d-dimensional batch
+        assert sweep(setups, progress=False).layout == "sequence"
     for r, s in zip(res.results, setups):
         _same(r, run(s, progress=False), 1e-12)
         assert r.clouds.x.shape == s.clouds.x.shape       # the padding is removed
@@ -43,12 +45,13 @@ def test_a_2d_resolution_sweep_equals_separate_runs(layout):
 
 @pytest.mark.slow
 def test_an_ensemble_of_parameters_runs_under_vmap_in_one_program():
-    """Three (α, β) of Table III's neighbourhood on one Noh 2D lattice: 'auto' picks vmap
-    (one size, alike step counts); each member equals its own run, and the members differ."""
+    """Three (α, β) of Table III's neighbourhood on one Noh 2D lattice under vmap (asked for:
+    'auto' runs a d-dimensional batch as a sequence, measured faster on the CPU); each member
+    equals its own run, and the members differ."""
     base = build_nd(NOH, "pecm", dx=0.1)
     setups = [dataclasses.replace(base, params=dataclasses.replace(
         base.params, alpha=jnp.asarray(a), beta=jnp.asarray(2.0 * a))) for a in (0.8, 1.0, 1.2)]
-    res = sweep(setups, progress=False)
+    res = sweep(setups, layout="vmap", progress=False)
     assert res.layout == "vmap" and res.compile_time >= 0.0
     for r, s in zip(res.results, setups):
         _same(r, run(s, progress=False), 1e-12)
