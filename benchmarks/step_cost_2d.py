@@ -9,10 +9,11 @@ For each size (clouds ≈ N: the scene at ΔX scaled to N), on the scene's initi
 runs use; ``table``: the same search into a padded table, :func:`~pecm_jax.cells.find_gather`;
 ``cells``: the cell list of the largest reach, :func:`~pecm_jax.cells.find_neighbours`) it
 times, best of ``--repeats``, the compiled search of a stage, the rates over its pairs
-(:func:`pecm_jax.engine_nd.evaluate_rates_nd`) and a whole step (two stages,
-:func:`pecm_jax.integrate.step`), and prints the pairs (the self pair included), the slots the
-layout pays for, cloud-steps per second, pairs per second of the rates and the step's compile
-time.
+(:func:`pecm_jax.engine_nd.evaluate_rates_nd`), a whole step (two stages,
+:func:`pecm_jax.integrate.step`) as one call, and a step of ten taken in one ``lax.scan``
+(``scan ms``: how a run takes them; a single call also pays for its buffers' first use), and
+prints the pairs (the self pair included), the slots the layout pays for, cloud-steps per
+second (of the scan), pairs per second of the rates and the step's compile time.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ def main(argv=None):
     import jax
     print(f"{'scene':8s} {'t':>5s} {'prec':4s} {'layout':6s} {'N':>7s} {'pairs':>9s} "
           f"{'slots':>9s} {'search ms':>9s} {'rates ms':>9s} {'step ms':>8s} "
-          f"{'cloud-steps/s':>13s} {'M pairs/s':>9s} {'compile s':>9s}")
+          f"{'scan ms':>8s} {'cloud-steps/s':>13s} {'M pairs/s':>9s} {'compile s':>9s}")
     for prec in a.precision:
         jax.config.update("jax_enable_x64", prec == "f64")
         import jax.numpy as jnp
@@ -46,7 +47,7 @@ def main(argv=None):
                                     find_pair_list)
         from pecm_jax.driver import initial_capacity, run
         from pecm_jax.engine_nd import evaluate_rates_nd
-        from pecm_jax.integrate import init_carry, step
+        from pecm_jax.integrate import advance, init_carry, step
         from pecm_jax.kernels import get_kernel
         from pecm_jax.scene_nd import build_nd, load_scene_nd
         sc = load_scene_nd(a.scene)
@@ -86,6 +87,9 @@ def main(argv=None):
                 t0 = time.perf_counter()
                 one = jax.jit(lambda cc: step(cc, m, su.params)).lower(init_carry(cl)).compile()
                 comp = time.perf_counter() - t0
+                # ten steps in one lax.scan, as a run takes them (its buffers allocated once)
+                ten = jax.jit(lambda cc: advance(cc, m, su.params, 1, 10)[0]).lower(
+                    init_carry(cl)).compile() if layout != "table" else None
 
                 def best(f, *args):
                     out = f(*args)
@@ -100,11 +104,14 @@ def main(argv=None):
                 ts, found = best(search, cl)
                 tr, _ = best(rates, cl, found)
                 tstep = best(one, init_carry(cl))[0] if layout != "table" else float("nan")
+                tscan = (best(ten, init_carry(cl))[0] / 10.0 if ten is not None
+                         else float("nan"))
                 pairs = int(jnp.sum(found.mask if layout == "list" else found.sees))
                 n_real = int(jnp.sum(cl.active & ~cl.ghost))
                 print(f"{sc.name:8s} {a.at:5.2f} {prec:4s} {layout:6s} {n_real:7d} {pairs:9d} "
                       f"{slots:9d} {1e3 * ts:9.1f} {1e3 * tr:9.1f} {1e3 * tstep:8.1f} "
-                      f"{n_real / tstep:13.3g} {pairs / tr / 1e6:9.2f} {comp:9.1f}", flush=True)
+                      f"{1e3 * tscan:8.1f} {n_real / tscan:13.3g} {pairs / tr / 1e6:9.2f} "
+                      f"{comp:9.1f}", flush=True)
 
 
 if __name__ == "__main__":
