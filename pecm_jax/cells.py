@@ -48,7 +48,8 @@ from .kernels import sum_components
 __all__ = ["CellCapacity", "NeighbourTable", "find_neighbours", "allocate_cells",
            "brute_force_pairs", "table_pairs", "MAX_TABLE", "GatherCapacity", "find_gather",
            "allocate_gather", "MAX_CANDIDATES", "STENCIL_MAX", "PairCapacity", "PairList",
-           "find_pair_list", "allocate_pair_list", "pair_list_pairs", "MAX_PAIRS", "compact"]
+           "find_pair_list", "allocate_pair_list", "pair_list_pairs", "MAX_PAIRS", "compact",
+           "largest_capacity"]
 
 # The candidate scan's temporaries per block of clouds (rows × candidates), a few dozen bytes
 # each: the scan goes through the clouds in blocks of about this many entries.
@@ -641,6 +642,16 @@ def find_pair_list(x, h, active, capacity: PairCapacity, support: float = 2.0) -
 
 
 _pair_list_jit = jax.jit(find_pair_list, static_argnums=(3, 4))
+
+
+def largest_capacity(caps):
+    """One capacity every one of ``caps`` (all of one kind) fits in: the largest of each
+    count (a batch of runs shares one static capacity)."""
+    kind = type(caps[0])
+    if any(type(c) is not kind for c in caps):
+        raise InputError(f"capacities of different kinds cannot be merged: "
+                         f"{sorted({type(c).__name__ for c in caps})}")
+    return kind(*(max(getattr(c, f.name) for c in caps) for f in dataclasses.fields(kind)))
 
 
 def allocate_pair_list(x, h, active, support: float = 2.0, headroom: float = 1.25

@@ -26,7 +26,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from . import cache
-from .calibrate import DEFAULT_NAMES, OPTIONAL_NAMES, calibrate, save_params
+from .calibrate import DEFAULT_NAMES, OPTIONAL_NAMES, calibrate, parse_scene, save_params
+from .calibrate_nd import calibrate_nd, prepare_nd
 from .distributed import init_distributed
 from .driver import describe, run
 from .exceptions import InputError
@@ -327,8 +328,6 @@ def _cmd_order(args):
 
 def _cmd_calibrate_nd(args, names, init) -> int:
     """``calibrate`` on a d-dimensional scene (:mod:`pecm_jax.calibrate_nd`)."""
-    from .calibrate import parse_scene
-    from .calibrate_nd import calibrate_nd, prepare_nd
     if len(args.scene) != 1:
         raise InputError("a d-dimensional calibration takes one scene, got "
                          f"{len(args.scene)}: {args.scene}")

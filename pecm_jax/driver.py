@@ -32,7 +32,7 @@ import numpy as np
 from .exceptions import InputError
 from .cache import Compiled, signature
 from .cells import (CellCapacity, GatherCapacity, PairCapacity, allocate_cells, allocate_gather,
-                    allocate_pair_list)
+                    allocate_pair_list, largest_capacity)
 from .integrate import ModelND, Status, advance, init_carry, stable_dt
 from .kernels import get_kernel
 from .neighbours import MAX_EXTRA, allocate
@@ -286,10 +286,10 @@ def _regrown_batch(model, clouds, over, need):
     """A batched d-dimensional ``model`` with the capacity each overflowed member's state
     (``clouds``, leading batch axis) needs (:meth:`~pecm_jax.integrate.ModelND.regrown`), the
     largest over them: the batch shares one (static) capacity."""
-    from .sweep import shared_capacity
     grown = [model.regrown(jax.tree_util.tree_map(lambda a: a[i], clouds), int(need[i]))
              for i in np.flatnonzero(np.asarray(over))]
-    return dataclasses.replace(model, capacity=shared_capacity([model] + grown),
+    return dataclasses.replace(model, capacity=largest_capacity([m.capacity
+                                                                  for m in [model] + grown]),
                                mirrors=max(m.mirrors for m in [model] + grown))
 
 

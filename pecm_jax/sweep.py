@@ -32,6 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .exceptions import InputError
+from .cells import largest_capacity
 from .integrate import ModelND, init_carry
 from .progress import BY_FRACTION
 from .progress import bar as progress_bar
@@ -102,16 +103,6 @@ def _pad_nd(clouds, n: int):
         active=pad(clouds.active, False))
 
 
-def shared_capacity(models):
-    """The d-dimensional capacity every member fits: the largest of each count."""
-    caps = [m.capacity for m in models]
-    kind = type(caps[0])
-    if any(type(c) is not kind for c in caps):
-        raise InputError(f"sweep: members search their neighbours differently "
-                         f"({sorted({type(c).__name__ for c in caps})})")
-    return kind(*(max(getattr(c, f.name) for c in caps) for f in dataclasses.fields(kind)))
-
-
 def program_key(setup) -> tuple:
     """What members of one vmapped program must share: every static field of the model but
     its neighbour capacity (which the batch shares: the largest), i.e. the scheme options, the
@@ -167,7 +158,7 @@ def stack_setups(setups, pad_to: int | None = None, k_half: int | None = None,
     if nd:
         clouds = [_pad_nd(s.clouds, n) for s in setups]
         models = [initial_capacity(s.model, s.clouds) if allocate else s.model for s in setups]
-        cap = shared_capacity(models)
+        cap = largest_capacity([m.capacity for m in models])
         mirrors = max(m.mirrors for m in models)
         models = [dataclasses.replace(m, capacity=cap, n_clouds=n, mirrors=mirrors)
                   for m in models]
