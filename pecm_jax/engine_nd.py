@@ -85,8 +85,9 @@ class TableFrame:
     gather in every consumer). Gathering the fields packed as the rows of one (N, F) array was
     measured slower (the consumers then read strided columns)."""
 
-    def __init__(self, table, fields: dict, box=None, cache=None):
+    def __init__(self, table, fields: dict, box=None, cache=None, batch_axis=None):
         self.table, self.fields, self.box = table, dict(fields), box
+        self.batch_axis = batch_axis
         self.n = next(iter(fields.values())).shape[0]
         self.mask = self._mask()
         self._cache = cache if cache is not None else {}
@@ -95,7 +96,8 @@ class TableFrame:
         return self.table.sees
 
     def with_fields(self, **more):
-        return type(self)(self.table, {**self.fields, **more}, self.box, dict(self._cache))
+        return type(self)(self.table, {**self.fields, **more}, self.box, dict(self._cache),
+                          self.batch_axis)
 
     def _gathered(self, side, a, name):
         pad = jnp.full((1,) + a.shape[1:], _PAD.get(name, 0), a.dtype)
@@ -105,7 +107,8 @@ class TableFrame:
         key = (side, name)
         if key not in self._cache:
             g = self._gathered(side, self.fields[name], name)
-            self._cache[key] = materialise(g, g.reshape(-1)) if _inexact(g) else g
+            self._cache[key] = (materialise(g, g.reshape(-1), self.batch_axis) if _inexact(g)
+                                else g)
         return self._cache[key]
 
     def sides(self):
@@ -145,14 +148,17 @@ class PairFrame(TableFrame):
 
 
 def evaluate_rates_nd(clouds: Clouds, table: NeighbourTable | PairList, mats: MaterialTable, params: Params,
-                      opts: Options, scheme: Scheme | None = None, box=None) -> Rates:
+                      opts: Options, scheme: Scheme | None = None, box=None,
+                      batch_axis: str | None = None) -> Rates:
     """Time derivatives of (**x**, **v**, ρ, e, h) of every cloud in d dimensions (``clouds.x``
     and ``clouds.v`` of shape (N, d)) over the neighbour ``table``
     (:func:`pecm_jax.cells.find_neighbours`, :func:`~pecm_jax.cells.find_gather`) or pair list
     (:func:`pecm_jax.cells.find_pair_list`): d**x**/dt = **v**, dh/dt = −(h/(d ρ)) dρ/dt, and
     the scheme's dρ/dt, d**v**/dt, de/dt from its pair terms. ``box``: the periodic axes (as in
     :func:`~pecm_jax.cells.find_neighbours`). The table's overflow flag is not read here: the
-    integrator carries it in the run's status. Returns, as in 1D, the count of real clouds
+    integrator carries it in the run's status. ``batch_axis``: the name of a ``jax.vmap`` the
+    evaluation runs under (the model's), so that its buffers' conds stay branches
+    (:func:`~pecm_jax.neighbours.materialise`). Returns, as in 1D, the count of real clouds
     whose n_c = 1 correction fell back to n_c = 0 (``Rates.fallback``)."""
     if clouds.x.ndim != 2:
         raise InputError(f"the d-dimensional engine takes positions of shape (N, d), got "
@@ -173,7 +179,8 @@ def evaluate_rates_nd(clouds: Clouds, table: NeighbourTable | PairList, mats: Ma
     f.update(scheme.cloud_fields({**f, "material": clouds.material}, opts, mats))
     if opts.heat_pairs == "same_material":
         f["mat"] = clouds.material
-    fr = PairFrame(table, f, box) if isinstance(table, PairList) else TableFrame(table, f, box)
+    frame = PairFrame if isinstance(table, PairList) else TableFrame
+    fr = frame(table, f, box, batch_axis=batch_axis)
     n_c = opts.n_c
 
     def pair_geometry_nd(I, J, M):
@@ -188,7 +195,7 @@ def evaluate_rates_nd(clouds: Clouds, table: NeighbourTable | PairList, mats: Ma
     i_side, j_side = fr.sides()
     g_all = pair_geometry_nd(i_side, j_side, fr.mask)
     g_all = PairGeometry(mask=fr.mask, **dict(zip(("r", "w", "dw"), materialise(
-        (g_all.r, g_all.w, g_all.dw), g_all.w.reshape(-1)))))
+        (g_all.r, g_all.w, g_all.dw), g_all.w.reshape(-1), batch_axis))))
     geo = lambda I, J, M: g_all
 
     # pass 1: the correction moments of each weight (a whole-table expression: the sums over

@@ -337,14 +337,16 @@ class ModelND(eqx.Module):
                     jnp.where(over_m, need_m, need).astype(jnp.int32))
         if isinstance(self.capacity, PairCapacity):
             pl = find_pair_list(at.x, at.h, at.active, self.capacity, support)
-            r = evaluate_rates_nd(at, pl, self.mats, params, self.opts, self.scheme, self.box)
+            r = evaluate_rates_nd(at, pl, self.mats, params, self.opts, self.scheme, self.box,
+                                  self.batch_axis)
             return self._refused_if(pl.overflow, r), pl.overflow, pl.first_overflow, pl.need_pairs
         if isinstance(self.capacity, GatherCapacity):
             t, _ = find_gather(at.x, at.h, at.active, self.capacity, support)
         else:
             t = find_neighbours(at.x, at.h, at.active, self.capacity, support,
                                 self.opts.kernel_h, self.box)
-        r = evaluate_rates_nd(at, t, self.mats, params, self.opts, self.scheme, self.box)
+        r = evaluate_rates_nd(at, t, self.mats, params, self.opts, self.scheme, self.box,
+                              self.batch_axis)
         return self._refused_if(t.overflow, r), t.overflow, t.first_overflow, t.need_cloud
 
     @staticmethod
@@ -601,7 +603,10 @@ def advance(carry: Carry, model: Model, params: Params, n_blocks: int, block: in
     one = jax.checkpoint(lambda cc: step(cc, model, params))
     if skip_done:
         take = one
-        frozen = lambda cc: (cc.t >= model.t_end) | (cc.status.code != OK)
+        # under a vmap: skipped when every member is frozen (a frozen member's step leaves
+        # it as it is, so the branches agree and the cond stays a branch)
+        frozen = lambda cc: uniform((cc.t >= model.t_end) | (cc.status.code != OK),
+                                    model.batch_axis, every=True)
         one = lambda cc: jax.lax.cond(frozen(cc), lambda c: c, take, cc)
 
     @jax.checkpoint

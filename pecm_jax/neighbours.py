@@ -85,14 +85,22 @@ def column(a_padded, k: int, o, n: int):
     return jax.lax.dynamic_slice_in_dim(a_padded, k + o, n)
 
 
-def materialise(t, a):
+def materialise(t, a, batch_axis: str | None = None):
     """``t`` (an array or a pytree of float arrays), computed into a buffer of its own; linear
-    in ``t`` (so it transposes to itself), with its predicate taken from the primal ``a``. XLA does not fuse across a conditional, so
-    the producer of ``t`` is not copied into (and recomputed by) each of its consumers; an
-    ``optimization_barrier`` does not do this on the CPU (it is expanded before fusion). The
-    predicate is false only where a[0] is NaN, and that branch keeps the NaN."""
-    nan = lambda u: jax.tree_util.tree_map(lambda q: q * jnp.nan, u)
-    return jax.lax.cond(a[0] == a[0], lambda u: u, nan, t)
+    in ``t`` (so it transposes to itself), with its predicate taken from the primal ``a``. XLA
+    does not fuse across a conditional, so the producer of ``t`` is not copied into (and
+    recomputed by) each of its consumers; an ``optimization_barrier`` does not do this on the
+    CPU (it is expanded before fusion). The predicate is false only where a[0] is NaN, and
+    that branch keeps the NaN. Under a ``jax.vmap`` over ``batch_axis`` the predicate is made
+    the batch's (:func:`uniform`: all members' a[0] finite), so the cond stays a branch; the
+    other branch then scales each member by 1 or by NaN after its own a[0], the same values."""
+    ok = a[0] == a[0]
+    if batch_axis is None:
+        nan = lambda u: jax.tree_util.tree_map(lambda q: q * jnp.nan, u)
+        return jax.lax.cond(ok, lambda u: u, nan, t)
+    own = jnp.where(ok, 1.0, jnp.nan)
+    mark = lambda u: jax.tree_util.tree_map(lambda q: q * own.astype(q.dtype), u)
+    return jax.lax.cond(uniform(ok, batch_axis, every=True), lambda u: u, mark, t)
 
 
 @jax.custom_jvp
