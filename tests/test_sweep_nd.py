@@ -57,3 +57,21 @@ def test_an_ensemble_of_parameters_runs_under_vmap_in_one_program():
         _same(r, run(s, progress=False), 1e-12)
     assert not np.array_equal(np.asarray(res[0].clouds.rho), np.asarray(res[2].clouds.rho))
 
+
+
+def test_buffers_keep_each_members_values_under_vmap():
+    """``neighbours.materialise`` under a vmap with the batch's predicate: a member whose first
+    value is NaN becomes NaN, every other member keeps its values to the bit (the branch taken
+    scales each member by its own 1 or NaN)."""
+    import jax
+    from pecm_jax.neighbours import materialise
+    a = jnp.asarray([[1.5, -2.0, 3.25], [jnp.nan, 1.0, 2.0], [0.0, -0.0, 7.0]])
+    t = a * 3.0
+    out = jax.vmap(lambda u, v: materialise(u, v, "b"), axis_name="b")(t, a)
+    ref = jax.vmap(lambda u, v: materialise(u, v))(t, a)
+    assert np.array_equal(np.asarray(out[0]), np.asarray(t[0]))
+    assert np.array_equal(np.asarray(out[2]), np.asarray(t[2]))
+    assert np.all(np.isnan(np.asarray(out[1])))
+    assert np.array_equal(np.asarray(out), np.asarray(ref), equal_nan=True)
+    fine = jax.vmap(lambda u, v: materialise(u, v, "b"), axis_name="b")(t[::2], a[::2])
+    assert np.array_equal(np.asarray(fine), np.asarray(t[::2]))
