@@ -30,6 +30,8 @@ def main(argv=None):
     ap.add_argument("--t-end", type=float, default=None)
     ap.add_argument("--n-c", type=int, default=None)
     ap.add_argument("--precision", choices=("f64", "f32"), default="f64")
+    ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                    help="a scheme parameter over the scene's (e.g. tau=0.2); repeatable")
     ap.add_argument("--json", default=None)
     ap.add_argument("--figures", default=None)
     a = ap.parse_args(argv)
@@ -42,6 +44,11 @@ def main(argv=None):
         base = base.replace(t_end=a.t_end)
     if a.n_c is not None:
         base = base.replace(n_c=a.n_c)
+    if a.param:
+        pairs = [kv.split("=", 1) for kv in a.param]
+        if any(len(kv) != 2 for kv in pairs):
+            ap.error(f"--param takes NAME=VALUE, got {a.param}")
+        base = base.replace(params={k: float(v) for k, v in pairs})
     rows = []
     dxs = a.dx or [base.dx]
     print(f"{'scene':8s} {'method':6s} {'rot':>4s} {'dx':>8s} {'N':>7s} {'steps':>6s} "
@@ -53,6 +60,7 @@ def main(argv=None):
                 sc = base if rot is None else base.replace(rotation=rot)
                 tag = f"{sc.name}_{method}_dx{dx:g}" + (f"_rot{sc.rotation:g}"
                                                         if sc.rotation else "")
+                tag += "".join(f"_{k}{v:g}" for k, v in sorted(dict(sc.params).items()))
 
                 def save(res, tag=tag):   # the final state first: a failure below keeps it
                     if a.figures:
@@ -83,6 +91,7 @@ def main(argv=None):
         data = json.loads(path.read_text()) if path.exists() else {}
         for r in rows:
             key = f"{r['scene']}/{r['method']}/dx={r['dx']:g}/rot={r['rotation']:g}/{r['precision']}"
+            key += "".join(f"/{k}={v:g}" for k, v in sorted(r.get("params", {}).items()))
             data[key] = r
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(data, indent=1, sort_keys=True))

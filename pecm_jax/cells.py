@@ -49,7 +49,7 @@ __all__ = ["CellCapacity", "NeighbourTable", "find_neighbours", "allocate_cells"
            "brute_force_pairs", "table_pairs", "MAX_TABLE", "GatherCapacity", "find_gather",
            "allocate_gather", "MAX_CANDIDATES", "STENCIL_MAX", "PairCapacity", "PairList",
            "find_pair_list", "allocate_pair_list", "pair_list_pairs", "MAX_PAIRS", "compact",
-           "largest_capacity"]
+           "largest_capacity", "gather_needs", "stencil_room"]
 
 # The candidate scan's temporaries per block of clouds (rows × candidates), a few dozen bytes
 # each: the scan goes through the clouds in blocks of about this many entries.
@@ -375,12 +375,12 @@ class GatherCapacity:
 STENCIL_MAX = 63
 
 
-def _gather_candidates(x, h, active, n_candidates: int, stencil: int, support: float,
-                       scale: float = 1.0):
-    """The ragged candidate list of the gather search (:func:`find_gather`), cloud-major (its
-    i non-decreasing), with the exact test |**r**_ij| < scale · support · h_i in ``keep``."""
+def _cell_frame(x, h, active, support: float, scale: float = 1.0):
+    """The cells of the gather search (:func:`find_gather`): cubes of the side of the smallest
+    reach, each cloud's cell coordinates, the clouds sorted by linear cell id (row-major, x
+    fastest) and each cloud's stencil half-width s_i = ⌈reach_i / cell⌉ (not yet bounded by a
+    capacity)."""
     n, d, _ = _check_static(x, h, active, None, "h_i")
-    S = stencil
     ityp = jnp.int64 if jax.config.jax_enable_x64 else jnp.int32
     imax = jnp.iinfo(ityp).max
     act = active & jnp.all(jnp.isfinite(x), axis=-1) & jnp.isfinite(h) & (h > 0.0)
@@ -389,8 +389,6 @@ def _gather_candidates(x, h, active, n_candidates: int, stencil: int, support: f
     cell = jnp.min(jnp.where(act, reach, big)) * (1.0 + 8.0 * jnp.finfo(x.dtype).eps)
     cell = jnp.where(jnp.any(act), cell, 1.0)
     s_i = jnp.where(act, jnp.ceil(reach / cell), 0).astype(jnp.int32)
-    need_stencil = jnp.max(s_i)
-    s_i = jnp.minimum(s_i, S)
     coords, ncell, origin = [], [], []
     for a in range(d):
         lo = jnp.min(jnp.where(act, x[:, a], big))
@@ -410,15 +408,22 @@ def _gather_candidates(x, h, active, n_candidates: int, stencil: int, support: f
         strides.append(strides[-1] * ni[a - 1])
     key = jnp.where(act, sum(c * s for c, s in zip(ci, strides)), imax)
     order = jnp.argsort(key)
-    skey = key[order]
+    return dict(n=n, d=d, ityp=ityp, act=act, reach=reach, cell=cell, s_i=s_i, origin=origin,
+                ci=ci, ni=ni, strides=strides, order=order, skey=key[order], id_over=id_over,
+                need_stencil=jnp.max(s_i))
 
-    # the rows of each cloud's stencil: offsets along the axes after x (R of them, static), each
-    # kept where the row's slab comes within the cloud's reach, and, per row, only the x cells
-    # within the half-chord w = (reach² − (distance to the slab)²)^½ — the candidates then
-    # cover the disc (ball) of the reach and a cell's margin, not the (2s + 1)^d cells of a box.
-    # A margin of a few ulp keeps every pair whose cell the rounding might move.
-    rows = np.asarray(list(itertools.product(range(-S, S + 1), repeat=d - 1)),
-                      np.int64).reshape(-1, d - 1) if d > 1 else np.zeros((1, 0), np.int64)
+
+def _row_runs(fr, x, rows, s_i):
+    """The runs of the sorted clouds that the stencil rows ``rows`` (R offsets along the axes
+    after x, shape (R, d − 1): static or traced) give each cloud: (ok, lo, hi) of shape (N, R),
+    the run ``lo ≤ position < hi`` of row r of cloud i kept where ``ok`` (the row within the
+    cloud's half-width ``s_i`` and its slab within the cloud's reach), and within the row
+    only the x cells within the half-chord w = (reach² − (distance to the slab)²)^½ — the
+    candidates then cover the disc (ball) of the reach and a cell's margin, not the
+    (2s + 1)^d cells of a box. A margin of a few ulp keeps every pair whose cell the rounding
+    might move."""
+    n, d, ityp, act, reach, cell = (fr[k] for k in ("n", "d", "ityp", "act", "reach", "cell"))
+    ci, ni, strides, origin = fr["ci"], fr["ni"], fr["strides"], fr["origin"]
     n_rows = rows.shape[0]
     tiny = 16.0 * jnp.finfo(x.dtype).eps
     ok = jnp.broadcast_to(act[:, None], (n, n_rows))
@@ -444,8 +449,29 @@ def _gather_candidates(x, h, active, n_candidates: int, stencil: int, support: f
     x_lo = jnp.maximum(x_lo, ci[0][:, None] - s_i[:, None])
     x_hi = jnp.minimum(jnp.floor((x0 + half) / cell).astype(ityp), ni[0] - 1)
     x_hi = jnp.minimum(x_hi, ci[0][:, None] + s_i[:, None])
+    skey = fr["skey"]
     lo_s = jnp.searchsorted(skey, (base + x_lo).reshape(-1), side="left").astype(jnp.int32)
     hi_s = jnp.searchsorted(skey, (base + x_hi).reshape(-1), side="right").astype(jnp.int32)
+    return ok, lo_s.reshape(n, n_rows), hi_s.reshape(n, n_rows)
+
+
+def _gather_candidates(x, h, active, n_candidates: int, stencil: int, support: float,
+                       scale: float = 1.0):
+    """The ragged candidate list of the gather search (:func:`find_gather`), cloud-major (its
+    i non-decreasing), with the exact test |**r**_ij| < scale · support · h_i in ``keep``."""
+    fr = _cell_frame(x, h, active, support, scale)
+    n, d, ityp, act = fr["n"], fr["d"], fr["ityp"], fr["act"]
+    S = stencil
+    need_stencil = fr["need_stencil"]
+    s_i = jnp.minimum(fr["s_i"], S)
+    order = fr["order"]
+    rows = np.asarray(list(itertools.product(range(-S, S + 1), repeat=d - 1)),
+                      np.int64).reshape(-1, d - 1) if d > 1 else np.zeros((1, 0), np.int64)
+    n_rows = rows.shape[0]
+    ok, lo_s, hi_s = _row_runs(fr, x, rows, s_i)
+    ok, lo_s, hi_s = ok.reshape(-1), lo_s.reshape(-1), hi_s.reshape(-1)
+    reach = fr["reach"]
+    id_over = fr["id_over"]
     length = jnp.where(ok.reshape(-1), jnp.maximum(hi_s - lo_s, 0), 0)
     cum = jnp.cumsum(length.astype(ityp))
     need_cand = cum[-1]
@@ -470,6 +496,77 @@ def _gather_candidates(x, h, active, n_candidates: int, stencil: int, support: f
     return dict(n=n, i=i, js=js, order=order, keep=keep, dist2=dist2, act=act, s_i=s_i,
                 need_cand=need_cand, need_stencil=need_stencil, id_over=id_over,
                 over_c=need_cand > cap_c, over_s=need_stencil > S)
+
+
+def stencil_room(need: int, dim: int) -> int:
+    """The stencil half-width a run allocates for a state that needs ``need``: a capacity's
+    stencil is static, so each growth is a compile of the run's chunk, while a wider stencil
+    costs each cloud (2S + 1)^(d − 1) row bisections and nothing for the rows beyond its own
+    reach. In d ≤ 2 the rows are cheap and the room is 2 · need + 2 (a Noh run's smoothing
+    lengths spread 4:1 as its shock compresses the clouds); in 3D (2S + 1)² rows are not, and
+    the room is need + 1. Bounded by :data:`STENCIL_MAX`."""
+    need = max(int(need), 1)
+    return min(STENCIL_MAX, 2 * need + 2 if dim <= 2 else need + 1)
+
+
+def gather_needs(x, h, active, support: float = 2.0):
+    """What the gather search of a state needs, with no capacity (jittable; ``support``
+    static): a dict of the stencil half-width (``stencil``), the candidates of the ragged list
+    at that stencil (``candidates``), the pairs (``pairs``), the most pairs of one cloud
+    (``cloud``) and the cell-id overflow flag (``id_overflow``) — the counts
+    :func:`find_pair_list` and :func:`find_gather` find, so that a capacity sized from them
+    holds the state. It goes through the stencil's rows one at a time and each row's run of
+    clouds one entry at a time (loops of traced length), so one compiled program serves every
+    state of a size: sizing a capacity costs no compile of its own."""
+    fr = _cell_frame(x, h, active, support)
+    n, d, ityp = fr["n"], fr["d"], fr["ityp"]
+    s_i, reach, order = fr["s_i"], fr["reach"], fr["order"]
+    span = 2 * fr["need_stencil"] + 1
+    n_rows = span ** (d - 1)
+    xr = jnp.concatenate([x, reach[:, None]], axis=1)
+    x_sorted = x[order]
+
+    def row(q, acc):
+        cand, count = acc
+        offs, rest = [], q
+        for _ in range(d - 1):
+            offs.append(rest % span - fr["need_stencil"])
+            rest = rest // span
+        rows = jnp.stack(offs).reshape(1, d - 1) if d > 1 else jnp.zeros((1, 0), ityp)
+        ok, lo_s, hi_s = _row_runs(fr, x, rows, s_i)
+        length = jnp.where(ok[:, 0], jnp.maximum(hi_s[:, 0] - lo_s[:, 0], 0), 0)
+
+        def entry(k, c):
+            js = jnp.clip(lo_s[:, 0] + k, 0, n - 1)
+            r = xr[:, :d] - x_sorted[js]
+            keep = (k < length) & (sum_components(r * r) < xr[:, d] * xr[:, d])
+            return c + keep.astype(jnp.int32)
+
+        count = jax.lax.fori_loop(0, jnp.max(length), entry, count)
+        return cand + jnp.sum(length.astype(ityp)), count
+
+    cand, count = jax.lax.fori_loop(0, n_rows, row, (jnp.asarray(0, ityp),
+                                                     jnp.zeros((n,), jnp.int32)))
+    return dict(stencil=fr["need_stencil"], candidates=cand, pairs=jnp.sum(count.astype(ityp)),
+                cloud=jnp.max(count), id_overflow=fr["id_over"])
+
+
+_needs_jit = jax.jit(gather_needs, static_argnums=(3,))
+
+
+def _checked_needs(x, h, active, support):
+    """:func:`gather_needs` of a state (outside jit) as Python ints, refusing what no capacity
+    can take."""
+    nd = {k: int(v) if k != "id_overflow" else bool(v)
+          for k, v in _needs_jit(jnp.asarray(x), jnp.asarray(h), jnp.asarray(active),
+                                 float(support)).items()}
+    if nd["id_overflow"]:
+        raise InputError("the clouds spread over more cells than the cell ids can count; "
+                         "turn on float64 (x64) or bound the domain")
+    if nd["stencil"] > STENCIL_MAX:
+        raise InputError(f"the smoothing lengths spread {nd['stencil']}:1, more than the "
+                         f"gather search takes ({STENCIL_MAX}:1)")
+    return nd
 
 
 def find_gather(x, h, active, capacity: GatherCapacity, support: float = 2.0):
@@ -520,29 +617,16 @@ def allocate_gather(x, h, active, support: float = 2.0, headroom: float = 1.25
     """The gather capacity for a state (outside jit): ``headroom`` × its needs. Raises
     :class:`~pecm_jax.exceptions.InputError` when the reaches spread wider than
     :data:`STENCIL_MAX` : 1, the cell ids overflow, or the lists exceed their memory bounds."""
-    x, h, active = jnp.asarray(x), jnp.asarray(h), jnp.asarray(active)
-    n = x.shape[0]
-    cap = GatherCapacity(max(n, 1), 1, 1)
-    for _ in range(3):
-        t, s_need = _gather_jit(x, h, active, cap, float(support))
-        if bool(t.id_overflow):
-            raise InputError("the clouds spread over more cells than the cell ids can count; "
-                             "turn on float64 (x64) or bound the domain")
-        if int(s_need) > STENCIL_MAX:
-            raise InputError(f"the smoothing lengths spread {int(s_need)}:1, more than the "
-                             f"gather search takes ({STENCIL_MAX}:1)")
-        if not bool(t.overflow):
-            break
-        cap = cap.grown(int(t.need_cell), int(t.need_cloud), int(s_need), headroom)
-    cap = cap.grown(int(t.need_cell), int(t.need_cloud), int(s_need), headroom)
+    n = int(np.shape(x)[0])
+    nd = _checked_needs(x, h, active, support)
+    cap = GatherCapacity(max(n, 1), 1, 1).grown(nd["candidates"], nd["cloud"], nd["stencil"],
+                                                headroom)
     if cap.candidates > MAX_CANDIDATES or n * cap.per_cloud > MAX_TABLE:
         raise InputError(f"the gather search needs {cap.candidates} candidates and {n} x "
                          f"{cap.per_cloud} table entries, more than the memory bounds "
                          f"({MAX_CANDIDATES}, {MAX_TABLE})")
     return cap
 
-
-_gather_jit = jax.jit(find_gather, static_argnums=(3, 4))
 
 
 # ----- the pair list: the gather search's pairs end to end, no padding per cloud ---------------
@@ -641,8 +725,6 @@ def find_pair_list(x, h, active, capacity: PairCapacity, support: float = 2.0) -
                     first_overflow=first_over, pairs=p)
 
 
-_pair_list_jit = jax.jit(find_pair_list, static_argnums=(3, 4))
-
 
 def largest_capacity(caps):
     """One capacity every one of ``caps`` (all of one kind) fits in: the largest of each
@@ -659,22 +741,10 @@ def allocate_pair_list(x, h, active, support: float = 2.0, headroom: float = 1.2
     """The pair-list capacity for a state (outside jit): ``headroom`` × its needs. Raises
     :class:`~pecm_jax.exceptions.InputError` when the reaches spread wider than
     :data:`STENCIL_MAX` : 1, the cell ids overflow, or the lists exceed their memory bounds."""
-    x, h, active = jnp.asarray(x), jnp.asarray(h), jnp.asarray(active)
-    n = x.shape[0]
-    cap = PairCapacity(max(n, 1), max(n, 1), 1)
-    for _ in range(3):
-        pl = _pair_list_jit(x, h, active, cap, float(support))
-        if bool(pl.id_overflow):
-            raise InputError("the clouds spread over more cells than the cell ids can count; "
-                             "turn on float64 (x64) or bound the domain")
-        if int(pl.need_stencil) > STENCIL_MAX:
-            raise InputError(f"the smoothing lengths spread {int(pl.need_stencil)}:1, more "
-                             f"than the gather search takes ({STENCIL_MAX}:1)")
-        if not bool(pl.overflow):
-            break
-        cap = cap.grown(int(pl.need_candidates), int(pl.need_pairs), int(pl.need_stencil),
-                        headroom)
-    cap = cap.grown(int(pl.need_candidates), int(pl.need_pairs), int(pl.need_stencil), headroom)
+    n = int(np.shape(x)[0])
+    nd = _checked_needs(x, h, active, support)
+    cap = PairCapacity(max(n, 1), max(n, 1), 1).grown(nd["candidates"], nd["pairs"],
+                                                      nd["stencil"], headroom)
     if not cap.fits():
         raise InputError(f"the pair list needs {cap.candidates} candidates and {cap.pairs} "
                          f"pairs, more than the memory bounds ({MAX_CANDIDATES}, {MAX_PAIRS})")

@@ -32,7 +32,7 @@ import numpy as np
 from .exceptions import InputError
 from .cache import Compiled, signature
 from .cells import (CellCapacity, GatherCapacity, PairCapacity, allocate_cells, allocate_gather,
-                    allocate_pair_list, largest_capacity)
+                    allocate_pair_list, largest_capacity, stencil_room)
 from .integrate import ModelND, Status, advance, init_carry, stable_dt
 from .kernels import get_kernel
 from .neighbours import MAX_EXTRA, allocate
@@ -344,12 +344,12 @@ def initial_capacity(model, clouds):
             cap = allocate_pair_list(clouds.x, clouds.h, clouds.active, support)
             return dataclasses.replace(model, capacity=PairCapacity(
                 max(cap.candidates, have.candidates), max(cap.pairs, have.pairs),
-                max(cap.stencil, have.stencil)))
+                max(stencil_room(cap.stencil, model.dim), have.stencil)))
         if isinstance(have, GatherCapacity):
             cap = allocate_gather(clouds.x, clouds.h, clouds.active, support)
             return dataclasses.replace(model, capacity=GatherCapacity(
                 max(cap.candidates, have.candidates), max(cap.per_cloud, have.per_cloud),
-                max(cap.stencil, have.stencil)))
+                max(stencil_room(cap.stencil, model.dim), have.stencil)))
         cap = allocate_cells(clouds.x, clouds.h, clouds.active, support, model.opts.kernel_h,
                              model.box)
         return dataclasses.replace(model, capacity=CellCapacity(

@@ -32,7 +32,7 @@ from jaxtyping import Array
 
 from .cells import (MAX_CANDIDATES, MAX_TABLE, STENCIL_MAX, CellCapacity, GatherCapacity,
                     PairCapacity, allocate_cells, allocate_gather, allocate_pair_list, compact,
-                    find_gather, find_neighbours, find_pair_list)
+                    find_gather, find_neighbours, find_pair_list, stencil_room)
 from .engine import PAIR_ADJOINTS, PAIR_LOOPS, evaluate_rates
 from .engine_nd import check_options_nd, evaluate_rates_nd
 from .exceptions import InputError
@@ -219,11 +219,12 @@ class ModelND(eqx.Module):
         """This model with room for the neighbours of ``clouds`` (the state before a refused
         step) with 1.5 × their needs (more than a first allocation's 1.25: a compressing flow
         keeps filling its cells, and each capacity is a compile of its own); on the cell list
-        and the gather table never less than it has. On the pair list only what is full grows: the candidates and the pairs whose
-        need (the state's, or for the pairs the refused step's ``need_pairs``) is above
-        :data:`FULL` of their capacity, and the stencil, by one cell beyond the state's need,
-        when the state fills it (the refused stage may reach one further; a stencil cell is
-        cheap, where growing the lists for it would slow every later pass); a list more than
+        and the gather table never less than it has. On the pair list only what is full grows:
+        the candidates and the pairs whose need (the state's, or for the pairs the refused
+        step's ``need_pairs``) is above :data:`FULL` of their capacity, and the stencil, to
+        :func:`~pecm_jax.cells.stencil_room` of the state's need, when the state fills it (the
+        refused stage may reach one further; a stencil cell is cheap, where growing the lists
+        for it would slow every later pass); a list more than
         :data:`LOOSE` × its need shrinks to 1.5 × it (a wider stencil has fewer candidates).
         Where nothing would grow, twice the capacity."""
         support = get_kernel(self.opts.kernel).support
@@ -240,13 +241,14 @@ class ModelND(eqx.Module):
                 return sized if have > LOOSE * need else have
             new = PairCapacity(fit(now.candidates, cap.candidates),
                                fit(max(now.pairs, int(need_pairs)), cap.pairs),
-                               min(STENCIL_MAX, now.stencil + 1) if now.stencil >= cap.stencil
-                               else cap.stencil)
+                               max(cap.stencil, stencil_room(now.stencil, self.dim))
+                               if now.stencil >= cap.stencil else cap.stencil)
         elif isinstance(cap, GatherCapacity):
             new = allocate_gather(clouds.x, clouds.h, clouds.active, support, headroom=1.5)
             new = GatherCapacity(max(new.candidates, cap.candidates),
                                  max(new.per_cloud, cap.per_cloud),
-                                 min(STENCIL_MAX, max(new.stencil, cap.stencil + 1)))
+                                 min(STENCIL_MAX, max(cap.stencil + 1,
+                                                      stencil_room(new.stencil, self.dim))))
         else:
             new = allocate_cells(clouds.x, clouds.h, clouds.active, support,
                                  self.opts.kernel_h, self.box, headroom=1.5)

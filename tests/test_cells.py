@@ -293,6 +293,34 @@ def test_pair_list_overflows_with_its_needs_and_the_grown_capacity_is_exact():
         _assert_pair_list_exact(x, h, act, grown)
 
 
+@pytest.mark.parametrize("d", [pytest.param(1, marks=pytest.mark.slow), 2,
+                               pytest.param(3, marks=pytest.mark.slow)])
+def test_gather_needs_are_the_searchs_counts_without_a_capacity(d):
+    """gather_needs counts, with no capacity, what the search finds: the stencil, the
+    candidates at that stencil, the pairs (the brute-force count) and the most pairs of one
+    cloud; sizing a capacity from one state and then another of the same size compiles
+    nothing new (one program serves every state of a size)."""
+    x, h, act = _adversarial(d)
+    nd = cells._checked_needs(x, h, act, 2.0)
+    ref = _reference(x, h, act, "h_i", None)
+    assert nd["pairs"] == len(ref)
+    assert nd["cloud"] == max(np.bincount([i for i, _ in ref], minlength=len(x)))
+    exact = cells.PairCapacity(nd["candidates"], nd["pairs"], nd["stencil"])
+    pl = _pair_list(jnp.asarray(x), jnp.asarray(h), jnp.asarray(act), exact, 2.0)
+    assert not bool(pl.overflow)
+    assert (int(pl.need_candidates), int(pl.need_stencil)) == (nd["candidates"], nd["stencil"])
+    # one fewer of any of them overflows
+    for small in (cells.PairCapacity(nd["candidates"] - 1, nd["pairs"], nd["stencil"]),
+                  cells.PairCapacity(nd["candidates"], nd["pairs"] - 1, nd["stencil"]),
+                  cells.PairCapacity(nd["candidates"], nd["pairs"], nd["stencil"] - 1)):
+        assert bool(_pair_list(jnp.asarray(x), jnp.asarray(h), jnp.asarray(act), small,
+                               2.0).overflow)
+    before = cells._needs_jit._cache_size()
+    cells.allocate_pair_list(x * 1.5, h * 0.9, act)
+    cells.allocate_gather(x, h * 1.1, act)
+    assert cells._needs_jit._cache_size() == before
+
+
 @pytest.mark.slow
 def test_gather_search_cost_follows_the_compressed_clouds():
     """A Noh-like cloud (the inner disc 16x denser, with h/4): the gather search tests a few

@@ -474,7 +474,12 @@ def test_a_run_that_grows_its_capacity_goes_on_from_the_refused_step():
     (which left the state as it was): the run ends bit for bit where the run that had the
     grown capacity from the start ends, with the same step count."""
     su = build_nd(load_scene_nd("noh2d").replace(t_end=0.3), "pecm", dx=0.1)
-    a = run(su, progress=False)
+    # a run sized from its first state has the room of a Noh run (stencil_room): start this
+    # one from too small a pair list and stencil
+    n = su.clouds.x.shape[0]
+    su = dataclasses.replace(su, model=dataclasses.replace(su.model, capacity=PairCapacity(
+        12 * n, 12 * n, 1)))
+    a = run(su, allocate=False, progress=False)
     assert a.ok and a.reallocations >= 1
     big = dataclasses.replace(su, model=dataclasses.replace(
         su.model, capacity=a.setup.model.capacity))
