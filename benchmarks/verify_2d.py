@@ -30,6 +30,8 @@ def main(argv=None):
     ap.add_argument("--t-end", type=float, default=None)
     ap.add_argument("--n-c", type=int, default=None)
     ap.add_argument("--precision", choices=("f64", "f32"), default="f64")
+    ap.add_argument("--lattice", choices=("square", "hexagonal", "cubic"), default=None,
+                    help="the lattice instead of the scene's")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                     help="a scheme parameter over the scene's (e.g. tau=0.2); repeatable")
     ap.add_argument("--json", default=None)
@@ -44,6 +46,8 @@ def main(argv=None):
         base = base.replace(t_end=a.t_end)
     if a.n_c is not None:
         base = base.replace(n_c=a.n_c)
+    if a.lattice is not None:
+        base = base.replace(lattice=a.lattice)
     if a.param:
         pairs = [kv.split("=", 1) for kv in a.param]
         if any(len(kv) != 2 for kv in pairs):
@@ -61,6 +65,7 @@ def main(argv=None):
                 tag = f"{sc.name}_{method}_dx{dx:g}" + (f"_rot{sc.rotation:g}"
                                                         if sc.rotation else "")
                 tag += "".join(f"_{k}{v:g}" for k, v in sorted(dict(sc.params).items()))
+                tag += "_hex" if sc.lattice == "hexagonal" else ""
 
                 def save(res, tag=tag):   # the final state first: a failure below keeps it
                     if a.figures:
@@ -92,6 +97,7 @@ def main(argv=None):
         for r in rows:
             key = f"{r['scene']}/{r['method']}/dx={r['dx']:g}/rot={r['rotation']:g}/{r['precision']}"
             key += "".join(f"/{k}={v:g}" for k, v in sorted(r.get("params", {}).items()))
+            key += "/hexagonal" if r.get("lattice") == "hexagonal" else ""
             data[key] = r
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(data, indent=1, sort_keys=True))

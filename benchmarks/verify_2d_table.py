@@ -2,7 +2,7 @@
 
     python benchmarks/verify_2d_table.py docs/data/verify_2d.json
 
-One table per scene: method, rotation, Courant number τ, ΔX, clouds, steps, run and compile seconds, L1 of ρ
+One table per scene: method (and the lattice where hexagonal), rotation, Courant number τ, ΔX, clouds, steps, run and compile seconds, L1 of ρ
 (Σ V |ρ − ρ_exact|) and its volume-weighted mean, L1 of the radial/normal/azimuthal velocity
 and of p, the observed order of L1(ρ) against the next coarser spacing of the same method and
 rotation, the problem's own figures, and the relative change of the total energy over the run
@@ -27,7 +27,8 @@ def main(path):
         by_scene[row["scene"]].append(row)
     for scene, rows in sorted(by_scene.items()):
         tau = lambda r: r.get("params", {}).get("tau", TABLE_III_TAU)
-        rows.sort(key=lambda r: (r["method"], r["rotation"], tau(r), -r["dx"]))
+        hexa = lambda r: r.get("lattice") == "hexagonal"
+        rows.sort(key=lambda r: (r["method"], hexa(r), r["rotation"], tau(r), -r["dx"]))
         vkey = next(k for k in ("v_r", "v_n", "v_phi") if k in rows[0]["errors"])
         extra = [k for k in ("plateau", "shock_radius", "peak_density") if k in rows[0]]
         print(f"\n**{scene}**\n")
@@ -37,13 +38,13 @@ def main(path):
         print("|" + "---|" * len(head))
         prev = {}
         for r in rows:
-            k = (r["method"], r["rotation"], r["precision"], tau(r))
+            k = (r["method"], hexa(r), r["rotation"], r["precision"], tau(r))
             order = ""
             if k in prev:
                 p = prev[k]
                 order = f"{math.log(p['errors']['rho']['L1'] / r['errors']['rho']['L1']) / math.log(p['dx'] / r['dx']):.2f}"
             prev[k] = r
-            cells = [r["method"], f"{r['rotation']:g}°", f"{tau(r):g}", f"{r['dx']:g}", str(r["n"]),
+            cells = [r["method"] + (" (hex.)" if hexa(r) else ""), f"{r['rotation']:g}°", f"{tau(r):g}", f"{r['dx']:g}", str(r["n"]),
                      str(r["steps"]), f"{r['run_s']:.1f}", f"{r['compile_s']:.1f}",
                      f"{r['errors']['rho']['L1']:.3e}",
                      f"{r['errors']['rho']['L1_mean']:.3e}" if "L1_mean" in r["errors"]["rho"]

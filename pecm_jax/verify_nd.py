@@ -172,7 +172,7 @@ def run_scored(scene, method: str, dx: float, *, precision: str = "f64",
     and score its real clouds (:func:`score`). ``save(result)``, if given, is called with
     the run's result before it is scored (so that a failure in scoring keeps the run).
     Returns (row, result, fields): the row holds the run's counts, times (run and compile, and
-    the whole process of build + run), capacity, the scene's parameters, status, the relative change of the total
+    the whole process of build + run), capacity, the scene's parameters and lattice, status, the relative change of the total
     energy Σ m (e + |v|²/2) of the real clouds over the run (``energy_change``: the paper's
     scheme does not conserve it), and the score."""
     su = build_nd(scene, method, dx=dx,
@@ -194,7 +194,8 @@ def run_scored(scene, method: str, dx: float, *, precision: str = "f64",
                status=res.status["name"], run_s=res.wall_time, compile_s=res.compile_time,
                process_s=wall, reallocations=res.reallocations,
                capacity=dataclasses.asdict(res.setup.model.capacity), precision=precision,
-               n_c=scene.n_c, params=dict(scene.params), energy_change=total_energy(c) / energy0 - 1.0,
+               n_c=scene.n_c, params=dict(scene.params), lattice=scene.lattice,
+               energy_change=total_energy(c) / energy0 - 1.0,
                **{k: v for k, v in s.items() if k not in ("errors", "kind", "t", "n")},
                errors=s["errors"])
     return row, res, f
