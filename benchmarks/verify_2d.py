@@ -75,7 +75,8 @@ def main(argv=None):
                 row, res, f = run_scored(sc, method, dx, precision=a.precision, save=save)
                 err = row["errors"]
                 vkey = next(k for k in ("v_r", "v_n", "v_phi") if k in err)
-                if prev is not None:
+                # an order needs two completed runs (a refused run's L1 is of where it stopped)
+                if prev is not None and row["status"] == "ok":
                     row["order_rho"] = successive_order(prev, row)
                 extra = " ".join(f"{k}={row[k]:.4g}" for k in (
                     "plateau", "shock_radius", "peak_density", "order_rho") if k in row)
@@ -84,7 +85,7 @@ def main(argv=None):
                       f"{err['rho']['L1']:9.3e} {err[vkey]['L1']:9.3e} "
                       f"{err['p']['L1']:9.3e}  {extra} [{row['status']}]", flush=True)
                 rows.append(row)
-                prev = row
+                prev = row if row["status"] == "ok" else None
                 if a.figures:
                     from pecm_jax.plotting_nd import field_figure
                     field_figure(sc, f["x"], f["rho"], f["p"], res.t,

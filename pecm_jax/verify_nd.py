@@ -210,9 +210,13 @@ def total_energy(clouds) -> float:
 
 def successive_order(coarse: dict, fine: dict, field: str = "rho") -> float:
     """The order of L1(``field``) between two rows of :func:`run_scored`:
-    log(L1_coarse / L1_fine) / log(ΔX_coarse / ΔX_fine)."""
-    return (math.log(coarse["errors"][field]["L1"] / fine["errors"][field]["L1"])
-            / math.log(coarse["dx"] / fine["dx"]))
+    log(L1_coarse / L1_fine) / log(ΔX_coarse / ΔX_fine); NaN unless both runs completed
+    (status ``'ok'``) with a positive error (a refused run's error is of where it stopped)."""
+    e0, e1 = coarse["errors"][field]["L1"], fine["errors"][field]["L1"]
+    if coarse.get("status", "ok") != "ok" or fine.get("status", "ok") != "ok" or not (
+            e0 > 0.0 and e1 > 0.0):
+        return math.nan
+    return math.log(e0 / e1) / math.log(coarse["dx"] / fine["dx"])
 
 
 def resolution_sweep(scene, method: str, dxs, *, precision: str = "f64",

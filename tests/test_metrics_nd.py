@@ -13,6 +13,7 @@ from pecm_jax.exact.noh import noh
 from pecm_jax.exceptions import InputError
 from pecm_jax.metrics import planar_errors, radial_errors
 from pecm_jax.regions import Lattice, Rectangle, Region, fill
+from pecm_jax.verify_nd import successive_order
 
 
 def _noh2d(r, t):
@@ -90,3 +91,14 @@ def test_an_empty_selection_and_a_bad_normal_are_refused():
     with pytest.raises(InputError, match="normal must not be zero"):
         planar_errors(x, np.ones(1), np.ones(1), np.zeros((1, 2)), np.zeros(1), np.zeros(1),
                       sod(), 0.1, normal=(0.0, 0.0), origin=(0.0, 0.0))
+
+
+def test_an_order_needs_two_completed_runs():
+    """successive_order: log(L1 ratio)/log(ΔX ratio) between completed runs; NaN when either
+    run was refused (its error is of where it stopped, e.g. 0 at its first step), never a
+    division by zero that ends a sweep."""
+    row = lambda dx, l1, status="ok": {"dx": dx, "status": status,
+                                       "errors": {"rho": {"L1": l1}}}
+    assert successive_order(row(0.04, 0.8), row(0.02, 0.2)) == pytest.approx(2.0, rel=1e-14)
+    assert np.isnan(successive_order(row(0.04, 0.8), row(0.02, 0.0, "refused (e < 0)")))
+    assert np.isnan(successive_order(row(0.04, 0.0, "refused (e < 0)"), row(0.02, 0.2)))
