@@ -16,6 +16,8 @@ import math
 import sys
 from collections import defaultdict
 
+from pecm_jax.verify_nd import successive_order
+
 #: the Courant number of a row that sets none (the paper's Table III)
 TABLE_III_TAU = 0.1
 
@@ -42,8 +44,10 @@ def main(path):
             order = ""
             if k in prev:
                 p = prev[k]
-                order = f"{math.log(p['errors']['rho']['L1'] / r['errors']['rho']['L1']) / math.log(p['dx'] / r['dx']):.2f}"
-            prev[k] = r
+                q = successive_order(p, r)
+                order = "" if math.isnan(q) else f"{q:.2f}"
+            if r["status"] == "ok":
+                prev[k] = r
             cells = [r["method"] + (" (hex.)" if hexa(r) else ""), f"{r['rotation']:g}°", f"{tau(r):g}", f"{r['dx']:g}", str(r["n"]),
                      str(r["steps"]), f"{r['run_s']:.1f}", f"{r['compile_s']:.1f}",
                      f"{r['errors']['rho']['L1']:.3e}",
