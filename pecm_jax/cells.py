@@ -49,7 +49,7 @@ __all__ = ["CellCapacity", "NeighbourTable", "find_neighbours", "allocate_cells"
            "brute_force_pairs", "table_pairs", "MAX_TABLE", "GatherCapacity", "find_gather",
            "allocate_gather", "MAX_CANDIDATES", "STENCIL_MAX", "PairCapacity", "PairList",
            "find_pair_list", "allocate_pair_list", "pair_list_pairs", "MAX_PAIRS", "compact",
-           "largest_capacity", "gather_needs", "stencil_room"]
+           "largest_capacity", "gather_needs", "stencil_room", "state_needs", "needs_programs"]
 
 # The candidate scan's temporaries per block of clouds (rows × candidates), a few dozen bytes
 # each: the scan goes through the clouds in blocks of about this many entries.
@@ -554,9 +554,16 @@ def gather_needs(x, h, active, support: float = 2.0):
 _needs_jit = jax.jit(gather_needs, static_argnums=(3,))
 
 
-def _checked_needs(x, h, active, support):
-    """:func:`gather_needs` of a state (outside jit) as Python ints, refusing what no capacity
-    can take."""
+def needs_programs() -> int:
+    """The programs :func:`state_needs` has compiled so far (one per size, dtype and support,
+    whatever the state)."""
+    return _needs_jit._cache_size()
+
+
+def state_needs(x, h, active, support: float = 2.0) -> dict:
+    """:func:`gather_needs` of a state (outside jit) as Python ints (and the cell-id overflow
+    flag), refusing with :class:`~pecm_jax.exceptions.InputError` what no capacity can take:
+    cell ids that overflow, or smoothing lengths spread wider than :data:`STENCIL_MAX` : 1."""
     nd = {k: int(v) if k != "id_overflow" else bool(v)
           for k, v in _needs_jit(jnp.asarray(x), jnp.asarray(h), jnp.asarray(active),
                                  float(support)).items()}
@@ -618,7 +625,7 @@ def allocate_gather(x, h, active, support: float = 2.0, headroom: float = 1.25
     :class:`~pecm_jax.exceptions.InputError` when the reaches spread wider than
     :data:`STENCIL_MAX` : 1, the cell ids overflow, or the lists exceed their memory bounds."""
     n = int(np.shape(x)[0])
-    nd = _checked_needs(x, h, active, support)
+    nd = state_needs(x, h, active, support)
     cap = GatherCapacity(max(n, 1), 1, 1).grown(nd["candidates"], nd["cloud"], nd["stencil"],
                                                 headroom)
     if cap.candidates > MAX_CANDIDATES or n * cap.per_cloud > MAX_TABLE:
@@ -742,7 +749,7 @@ def allocate_pair_list(x, h, active, support: float = 2.0, headroom: float = 1.2
     :class:`~pecm_jax.exceptions.InputError` when the reaches spread wider than
     :data:`STENCIL_MAX` : 1, the cell ids overflow, or the lists exceed their memory bounds."""
     n = int(np.shape(x)[0])
-    nd = _checked_needs(x, h, active, support)
+    nd = state_needs(x, h, active, support)
     cap = PairCapacity(max(n, 1), max(n, 1), 1).grown(nd["candidates"], nd["pairs"],
                                                       nd["stencil"], headroom)
     if not cap.fits():

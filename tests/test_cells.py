@@ -301,7 +301,7 @@ def test_gather_needs_are_the_searchs_counts_without_a_capacity(d):
     cloud; sizing a capacity from one state and then another of the same size compiles
     nothing new (one program serves every state of a size)."""
     x, h, act = _adversarial(d)
-    nd = cells._checked_needs(x, h, act, 2.0)
+    nd = cells.state_needs(x, h, act, 2.0)
     ref = _reference(x, h, act, "h_i", None)
     assert nd["pairs"] == len(ref)
     assert nd["cloud"] == max(np.bincount([i for i, _ in ref], minlength=len(x)))
@@ -315,10 +315,10 @@ def test_gather_needs_are_the_searchs_counts_without_a_capacity(d):
                   cells.PairCapacity(nd["candidates"], nd["pairs"], nd["stencil"] - 1)):
         assert bool(_pair_list(jnp.asarray(x), jnp.asarray(h), jnp.asarray(act), small,
                                2.0).overflow)
-    before = cells._needs_jit._cache_size()
+    before = cells.needs_programs()
     cells.allocate_pair_list(x * 1.5, h * 0.9, act)
     cells.allocate_gather(x, h * 1.1, act)
-    assert cells._needs_jit._cache_size() == before
+    assert cells.needs_programs() == before
 
 
 @pytest.mark.slow
